@@ -1,0 +1,40 @@
+"""Q-map networks for pixel-wise pick/place learning (thesis 3.3 and 4.4.1, plus a fast U-Net).
+
+Every architecture is a :class:`PixelQNetwork` holding a pick and a place network with one interface:
+
+* ``q_all(depth (B,H,W), in_hand (B,s,s), holding (B,)) -> (B, R, H, W)``
+* ``q_at(depth, in_hand, holding, actions (B,3) long [row, col, rot]) -> (B,)``
+* ``greedy(depth, in_hand, holding) -> (actions (B,3) long, q (B,))``
+
+Build with ``build_network(NetworkConfig(arch=...))``; save/load with ``save_network``/``load_network``.
+"""
+
+from .base import PixelQNetwork, PrimitiveQNet, argmax_actions, autocast, compile_network
+from .checkpoint import load_network, load_weights, read_checkpoint_config, save_network
+from .config import ARCHITECTURES, FCN_ARCHITECTURES, NetworkConfig
+from .factory import REGISTRY, build_network
+from .fcn import FCNQNetwork
+from .rotation import padded_size, rotate_batch, rotation_angles
+from .unet import UNetQNetwork
+
+__all__ = [
+    "ARCHITECTURES",
+    "FCN_ARCHITECTURES",
+    "REGISTRY",
+    "FCNQNetwork",
+    "NetworkConfig",
+    "PixelQNetwork",
+    "PrimitiveQNet",
+    "UNetQNetwork",
+    "argmax_actions",
+    "autocast",
+    "build_network",
+    "compile_network",
+    "load_network",
+    "load_weights",
+    "padded_size",
+    "read_checkpoint_config",
+    "rotate_batch",
+    "rotation_angles",
+    "save_network",
+]

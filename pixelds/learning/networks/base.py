@@ -1,0 +1,164 @@
+"""The one interface every Q-map architecture offers, and device helpers (autocast, torch.compile).
+
+A :class:`PixelQNetwork` holds one network per primitive (thesis 3.3: "each primitive action has its own
+network"): ``pick`` for states with holding = 0 and ``place`` for holding = 1. Each sample of a batch is
+routed to its primitive's network, so algorithms pass mixed batches and never see the split.
+
+The primitive networks implement :meth:`PrimitiveQNet.forward` on *normalised* inputs; the wrapper does
+the normalisation (raw heights in metres / ``config.height_scale``) so users feed raw heightmaps.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from typing import Any
+
+import torch
+from torch import nn
+
+from .config import NetworkConfig
+
+
+class PrimitiveQNet(nn.Module):
+    """Q maps of one primitive (pick or place) on normalised inputs.
+
+    ``forward(depth (n, H, W), in_hand (n, s, s) or None, rot_idx (n, k) long or None) -> (n, k, H, W)``:
+    the Q maps of the rotation indices in ``rot_idx`` (all R in order when None). ``in_hand`` is None for
+    the pick network, which must not use it.
+    """
+
+    def __init__(self, config: NetworkConfig, use_in_hand: bool) -> None:
+        super().__init__()
+        self.config = config
+        self.use_in_hand = use_in_hand
+
+
+class PixelQNetwork(nn.Module):
+    """Pick and place Q-map networks behind ``q_all`` / ``q_at`` / ``greedy``.
+
+    Shapes: ``depth`` (B, H, W) heights in metres, ``in_hand`` (B, s, s) in metres (ignored where
+    holding = 0), ``holding`` (B,) bool or 0/1, ``actions`` (B, 3) long as [row, col, rot]. Inputs are
+    cast to the parameters' dtype; the caller puts modules and tensors on a device.
+    """
+
+    def __init__(self, config: NetworkConfig, pick: PrimitiveQNet, place: PrimitiveQNet) -> None:
+        super().__init__()
+        self.config = config
+        self.pick = pick
+        self.place = place
+
+    @property
+    def arch(self) -> str:
+        return self.config.arch
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+    def forward(self, depth: torch.Tensor, in_hand: torch.Tensor, holding: torch.Tensor) -> torch.Tensor:
+        return self.q_all(depth, in_hand, holding)
+
+    def q_all(self, depth: torch.Tensor, in_hand: torch.Tensor, holding: torch.Tensor) -> torch.Tensor:
+        """Q values of every action: (B, R, H, W), ``out[b, r, row, col]``."""
+        depth, in_hand, hold = self._prepare(depth, in_hand, holding)
+        return self._route(depth, in_hand, hold, None)
+
+    def q_at(
+        self, depth: torch.Tensor, in_hand: torch.Tensor, holding: torch.Tensor, actions: torch.Tensor
+    ) -> torch.Tensor:
+        """Q values of the given actions (B,).
+
+        Equals gathering ``q_all``; the FCNs only run the one rotation each sample needs (R times cheaper).
+        """
+        depth, in_hand, hold = self._prepare(depth, in_hand, holding)
+        b, h, w = depth.shape
+        if actions.shape != (b, 3) or actions.dtype.is_floating_point:
+            raise ValueError(
+                f"actions must be an integer tensor of shape ({b}, 3), got {actions.dtype} "
+                f"{tuple(actions.shape)}"
+            )
+        actions = actions.to(device=depth.device, dtype=torch.long)
+        limits = torch.tensor([h, w, self.config.num_rotations], device=actions.device)
+        if bool(((actions < 0) | (actions >= limits)).any()):
+            raise ValueError(
+                f"actions out of range: rows < {h}, cols < {w}, rot < {self.config.num_rotations}"
+            )
+        maps = self._route(depth, in_hand, hold, actions[:, 2:3])  # (B, 1, H, W)
+        flat = maps.reshape(b, h * w)
+        return flat.gather(1, (actions[:, 0] * w + actions[:, 1]).unsqueeze(1)).squeeze(1)
+
+    @torch.no_grad()
+    def greedy(
+        self, depth: torch.Tensor, in_hand: torch.Tensor, holding: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Arg-max action over all rotations and pixels: (actions (B, 3) long [row, col, rot], q (B,))."""
+        q = self.q_all(depth, in_hand, holding)
+        return argmax_actions(q)
+
+    # -- internals -------------------------------------------------------------------------------------
+
+    def _prepare(
+        self, depth: torch.Tensor, in_hand: torch.Tensor, holding: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        cfg = self.config
+        p, s = cfg.pixels, cfg.in_hand_size
+        if depth.dim() != 3 or depth.shape[1:] != (p, p):
+            raise ValueError(f"depth must be (B, {p}, {p}), got {tuple(depth.shape)}")
+        b = depth.shape[0]
+        if in_hand.shape != (b, s, s):
+            raise ValueError(f"in_hand must be ({b}, {s}, {s}), got {tuple(in_hand.shape)}")
+        if holding.reshape(-1).shape != (b,):
+            raise ValueError(f"holding must have {b} entries, got shape {tuple(holding.shape)}")
+        dtype = next(self.parameters()).dtype
+        scale = 1.0 / cfg.height_scale
+        depth = depth.to(dtype) * scale
+        in_hand = in_hand.to(device=depth.device, dtype=dtype) * scale
+        return depth, in_hand, holding.reshape(-1).to(device=depth.device) != 0
+
+    def _route(
+        self, depth: torch.Tensor, in_hand: torch.Tensor, hold: torch.Tensor, rot_idx: torch.Tensor | None
+    ) -> torch.Tensor:
+        b = depth.shape[0]
+        n_place = int(hold.sum())  # one host sync per call; routing is data dependent anyway
+        if n_place == 0:
+            return self.pick(depth, None, rot_idx)
+        if n_place == b:
+            return self.place(depth, in_hand, rot_idx)
+        pick_idx = (~hold).nonzero().squeeze(1)
+        place_idx = hold.nonzero().squeeze(1)
+        q_pick = self.pick(depth[pick_idx], None, None if rot_idx is None else rot_idx[pick_idx])
+        q_place = self.place(
+            depth[place_idx], in_hand[place_idx], None if rot_idx is None else rot_idx[place_idx]
+        )
+        inverse = torch.argsort(torch.cat([pick_idx, place_idx]))
+        return torch.cat([q_pick, q_place])[inverse]
+
+
+def argmax_actions(q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Greedy actions of Q maps (B, R, H, W): ([row, col, rot] (B, 3) long, max Q (B,))."""
+    b, r, h, w = q.shape
+    best, idx = q.reshape(b, -1).max(dim=1)
+    rot = idx // (h * w)
+    rest = idx % (h * w)
+    return torch.stack([rest // w, rest % w, rot], dim=1), best
+
+
+def autocast(device: torch.device | str, enabled: bool = True, dtype: torch.dtype = torch.bfloat16) -> Any:
+    """Mixed-precision context for forward passes: autocast on CUDA, a no-op elsewhere.
+
+    CPU autocast is left out on purpose: bf16 convolutions are slower than fp32 on most CPUs.
+    """
+    device_type = torch.device(device).type
+    if enabled and device_type == "cuda" and torch.cuda.is_available():
+        return torch.autocast(device_type="cuda", dtype=dtype)
+    return contextlib.nullcontext()
+
+
+def compile_network(net: PixelQNetwork, **compile_kwargs: Any) -> PixelQNetwork:
+    """``torch.compile`` the pick and place networks in place (state-dict keys stay unchanged).
+
+    The data-dependent routing stays eager. Batch sizes vary between calls, so ``dynamic=True`` is a
+    sensible keyword; on CPU compiling needs a working C++ compiler, hence it is opt-in.
+    """
+    net.pick.compile(**compile_kwargs)
+    net.place.compile(**compile_kwargs)
+    return net

@@ -1,0 +1,125 @@
+"""Checkpoint folders: ``model.safetensors`` (weights) + ``config.json`` (what the weights are).
+
+A checkpoint must say what it is, so loading never guesses: ``config.json`` holds a format tag and
+version, the architecture and the full :class:`NetworkConfig`. Every way a checkpoint can fail to fit
+(missing files, unknown format, another architecture than expected, missing/unexpected/mis-shaped
+tensors) raises a one-line ``ValueError`` that says which.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from .base import PixelQNetwork
+from .config import NetworkConfig
+from .factory import build_network
+
+FORMAT = "pixelds.qnetwork"
+FORMAT_VERSION = 1
+WEIGHTS_FILE = "model.safetensors"
+CONFIG_FILE = "config.json"
+
+
+def save_network(net: PixelQNetwork, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
+    """Write ``net`` to the folder ``path`` (created if needed); ``extra`` is stored in config.json."""
+    folder = Path(path)
+    folder.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().to("cpu").contiguous() for k, v in net.state_dict().items()}
+    save_file(state, str(folder / WEIGHTS_FILE), metadata={"format": FORMAT, "arch": net.config.arch})
+    meta = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "arch": net.config.arch,
+        "config": net.config.to_dict(),
+        "num_parameters": net.num_parameters(),
+        "torch_version": torch.__version__,
+        "extra": extra or {},
+    }
+    (folder / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+    return folder
+
+
+def read_checkpoint_config(path: str | Path) -> NetworkConfig:
+    """The NetworkConfig stored in a checkpoint folder (validated)."""
+    folder = Path(path)
+    cfg_path = folder / CONFIG_FILE
+    if not cfg_path.is_file():
+        raise ValueError(f"{folder}: not a network checkpoint (no {CONFIG_FILE})")
+    try:
+        meta = json.loads(cfg_path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{cfg_path}: invalid JSON ({err})") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise ValueError(f"{cfg_path}: not a {FORMAT} checkpoint")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise ValueError(
+            f"{cfg_path}: format_version {meta.get('format_version')!r}, this pixelds reads {FORMAT_VERSION}"
+        )
+    try:
+        config = NetworkConfig.from_dict(meta.get("config"))
+    except ValueError as err:
+        raise ValueError(f"{cfg_path}: {err}") from None
+    if meta.get("arch") != config.arch:
+        raise ValueError(
+            f"{cfg_path}: 'arch' {meta.get('arch')!r} disagrees with config arch {config.arch!r}"
+        )
+    return config
+
+
+def load_network(
+    path: str | Path, expected_arch: str | None = None, device: torch.device | str = "cpu"
+) -> PixelQNetwork:
+    """Rebuild the network stored in ``path``; ``expected_arch`` guards against loading the wrong kind."""
+    config = read_checkpoint_config(path)
+    if expected_arch is not None and config.arch != expected_arch:
+        raise ValueError(f"{path}: checkpoint holds architecture {config.arch!r}, expected {expected_arch!r}")
+    net = build_network(config)
+    load_weights(net, path)
+    return net.to(device)
+
+
+def load_weights(net: PixelQNetwork, path: str | Path) -> PixelQNetwork:
+    """Load the weights in ``path`` into an existing ``net`` (any device); arch, keys and shapes must match.
+
+    Fields that do not change the weights (e.g. ``rotation_mode``) may differ between the two configs.
+    """
+    folder = Path(path)
+    config = read_checkpoint_config(folder)
+    if config.arch != net.config.arch:
+        raise ValueError(
+            f"{folder}: checkpoint holds architecture {config.arch!r}, network is {net.config.arch!r}"
+        )
+    weights = folder / WEIGHTS_FILE
+    if not weights.is_file():
+        raise ValueError(f"{folder}: missing {WEIGHTS_FILE}")
+    try:
+        state = load_file(str(weights))
+    except Exception as err:  # safetensors raises its own error types for corrupt files
+        raise ValueError(f"{weights}: cannot read weights ({err})") from None
+    own = net.state_dict()
+    missing = sorted(set(own) - set(state))
+    unexpected = sorted(set(state) - set(own))
+    shapes = [
+        f"{k} {tuple(state[k].shape)} vs {tuple(own[k].shape)}"
+        for k in sorted(set(own) & set(state))
+        if state[k].shape != own[k].shape
+    ]
+    if missing or unexpected or shapes:
+        problems = (("missing", missing), ("unexpected", unexpected), ("shape", shapes))
+        parts = [
+            f"{len(items)} {name} ({', '.join(items[:2])}{', ...' if len(items) > 2 else ''})"
+            for name, items in problems
+            if items
+        ]
+        sizes = f"pixels={config.pixels}, num_rotations={config.num_rotations}"
+        raise ValueError(
+            f"{folder}: weights ({sizes}) do not fit this {net.config.arch!r} network "
+            f"(pixels={net.config.pixels}, num_rotations={net.config.num_rotations}): {'; '.join(parts)}"
+        )
+    net.load_state_dict(state, strict=True)
+    return net
