@@ -122,7 +122,12 @@ def rotate_image(
     fr = src_r - r0
     fc = src_c - c0
     out = np.zeros((oh, ow), dtype=np.float64)
-    for dr, dc, wgt in ((0, 0, (1 - fr) * (1 - fc)), (1, 0, fr * (1 - fc)), (0, 1, (1 - fr) * fc), (1, 1, fr * fc)):
+    for dr, dc, wgt in (
+        (0, 0, (1 - fr) * (1 - fc)),
+        (1, 0, fr * (1 - fc)),
+        (0, 1, (1 - fr) * fc),
+        (1, 1, fr * fc),
+    ):
         rr, cc_ = r0 + dr, c0 + dc
         ok = (rr >= 0) & (rr < h) & (cc_ >= 0) & (cc_ < w)
         out[ok] += wgt[ok] * img[rr[ok], cc_[ok]]

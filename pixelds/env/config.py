@@ -41,7 +41,7 @@ class EnvConfig:
 
     @classmethod
     def from_kwargs(cls, **kwargs) -> EnvConfig:
-        unknown = [k for k in kwargs if k not in cls.keys()]
+        unknown = [k for k in kwargs if k not in cls]
         if unknown:
             raise ValueError(f"unknown config key {unknown[0]!r}; valid keys: {', '.join(cls.keys())}")
         return cls(**kwargs)

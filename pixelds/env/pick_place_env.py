@@ -45,7 +45,9 @@ class PickPlaceEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
-    def __init__(self, task: str | TaskSpec = "block_stacking", render_mode: str | None = None, **config: Any):
+    def __init__(
+        self, task: str | TaskSpec = "block_stacking", render_mode: str | None = None, **config: Any
+    ):
         self.config = EnvConfig.from_kwargs(**config)
         if isinstance(task, TaskSpec):
             self.task = task

@@ -74,7 +74,9 @@ class AbstractState:
             elif s[0] == "on":
                 parts.append(f"{names[i]} on {names[s[1]]} ({s[2]})")
             else:
-                parts.append(f"{names[i]} spans {names[s[1]]}+{names[s[2]]}" + ("" if s[3] else " (off-centre)"))
+                parts.append(
+                    f"{names[i]} spans {names[s[1]]}+{names[s[2]]}" + ("" if s[3] else " (off-centre)")
+                )
         parts += [f"{names[a]}|{names[b]} side by side" for a, b in sorted(self.pairs)]
         return "; ".join(parts)
 
@@ -93,9 +95,7 @@ def _slot(upper: ObjectState, lower: ObjectState) -> str:
     return CENTRED if float(np.linalg.norm(d)) < BLOCK / 2 else OFF
 
 
-def extract(
-    states: list[ObjectState], touching: set[tuple[int, int]], held: int | None
-) -> AbstractState:
+def extract(states: list[ObjectState], touching: set[tuple[int, int]], held: int | None) -> AbstractState:
     """Abstract the scene from object poses, contact pairs ((i, j) or (i, -1) for the table) and the hold."""
     n = len(states)
     contacts: list[set[int]] = [set() for _ in range(n)]

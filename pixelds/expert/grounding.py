@@ -78,7 +78,9 @@ class Grounder:
         """How far (m) anything under the finger pads rises above the tips, for pads whose inner
         faces sweep from ``inner`` to ``outer`` away from the TCP along the jaw axis."""
         c, s = math.cos(theta), math.sin(theta)
-        a, b = np.meshgrid(_PAD_ALONG * (outer + 2 * FINGER_HALF[0] - inner) + inner, _PAD_ACROSS, indexing="ij")
+        a, b = np.meshgrid(
+            _PAD_ALONG * (outer + 2 * FINGER_HALF[0] - inner) + inner, _PAD_ACROSS, indexing="ij"
+        )
         a = np.concatenate([a.ravel(), -a.ravel()])
         b = np.concatenate([b.ravel(), b.ravel()])
         px = x + a * c - b * s
@@ -93,7 +95,9 @@ class Grounder:
 
     def _clearance(self, states: list[ObjectState], point: np.ndarray, skip: set[int]) -> float:
         """Distance from ``point`` to the nearest other object's keep-out footprint."""
-        return min((_keep_out_distance(st, point) for i, st in enumerate(states) if i not in skip), default=1.0)
+        return min(
+            (_keep_out_distance(st, point) for i, st in enumerate(states) if i not in skip), default=1.0
+        )
 
     # ------------------------------------------------------------------ picks
     def ground_pick(self, index: int, scene: Scene) -> tuple[np.ndarray, float, HandState]:
@@ -117,7 +121,9 @@ class Grounder:
             if err > math.pi / self.R / 2 + 1e-6 + (math.pi / 8 if st.kind == Kind.CUBE else 0.0):
                 continue
             half = pregrasp_opening(self.ws, scene.heightmap, px, py, theta, tip_z) / 2
-            cost = ALIGN_WEIGHT * err + self._finger_obstruction(scene.heightmap, px, py, theta, half, half, tip_z)
+            cost = ALIGN_WEIGHT * err + self._finger_obstruction(
+                scene.heightmap, px, py, theta, half, half, tip_z
+            )
             if best is None or cost < best[1] - 1e-9:
                 best = (rot, cost)
         assert best is not None
@@ -179,14 +185,18 @@ class Grounder:
         clearance = np.full(px.shape, 1.0)
         for i, st in enumerate(states):
             if i != held:
-                clearance = np.minimum(clearance, _keep_out_distance(st, np.stack([px, py], axis=-1)) - r_held)
+                clearance = np.minimum(
+                    clearance, _keep_out_distance(st, np.stack([px, py], axis=-1)) - r_held
+                )
         centre_dist = np.hypot(px - ws.center[0], py - ws.center[1])
         score = np.minimum(clearance, 0.08) - 1e-3 * centre_dist
         k = int(np.argmax(score))
         need = 0.03  # leave room so the new spot does not already pair with a cube
         return np.array([px.flat[k], py.flat[k]]), max(0.0, need - float(clearance.flat[k]))
 
-    def _beside_spots(self, states: list[ObjectState], held: int, j: int) -> list[tuple[np.ndarray, float, float]]:
+    def _beside_spots(
+        self, states: list[ObjectState], held: int, j: int
+    ) -> list[tuple[np.ndarray, float, float]]:
         """Candidate (spot, pair-axis heading, room cost) for a cube to stand next to cube j."""
         anchor = states[j]
         below = _resting_on(states, j)
@@ -203,7 +213,9 @@ class Grounder:
             if not self.ws.contains(spot[0], spot[1], margin=0.045):
                 continue
             mid = anchor.position[:2] + PAIR_SPACING / 2 * u
-            room = min(self._clearance(states, spot, {held, j}) - r, self._clearance(states, mid, {held, j}) - 0.02)
+            room = min(
+                self._clearance(states, spot, {held, j}) - r, self._clearance(states, mid, {held, j}) - 0.02
+            )
             out.append((spot, heading, max(0.0, 0.01 - room)))
         return out or [(anchor.position[:2] + PAIR_SPACING * np.array([1.0, 0.0]), 0.0, 1.0)]
 
@@ -247,9 +259,9 @@ def _resting_on(states: list[ObjectState], j: int) -> int | None:
     for i, st in enumerate(states):
         if i == j or st.position[2] >= me.position[2] - 0.008:
             continue
-        if np.linalg.norm(st.position[:2] - me.position[:2]) < SHAPES[st.kind].length / 2 + 0.015:
-            if best is None or st.position[2] > states[best].position[2]:
-                best = i
+        near = np.linalg.norm(st.position[:2] - me.position[:2]) < SHAPES[st.kind].length / 2 + 0.015
+        if near and (best is None or st.position[2] > states[best].position[2]):
+            best = i
     return best
 
 

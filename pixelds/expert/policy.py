@@ -32,7 +32,9 @@ class Expert:
             if intent[0] == "pick":
                 action, cost, hand = self.grounder.ground_pick(intent[1], scene)
                 if len(candidates) > 1:
-                    after = Scene(scene.states, hand, scene.heightmap_without(intent[1]), scene.heightmap_without)
+                    after = Scene(
+                        scene.states, hand, scene.heightmap_without(intent[1]), scene.heightmap_without
+                    )
                     follow = self.planner.optimal_intents(apply(s, intent))
                     cost += min(self.grounder.ground_place(nxt, after, hand)[1] for nxt in follow)
             else:

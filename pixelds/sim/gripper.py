@@ -37,21 +37,35 @@ class Gripper:
         self.grip_force = grip_force
         c = client
         palm_col = pb.createCollisionShape(
-            pb.GEOM_BOX, halfExtents=PALM_HALF, collisionFramePosition=[0, 0, FINGER_LENGTH + PALM_HALF[2]],
+            pb.GEOM_BOX,
+            halfExtents=PALM_HALF,
+            collisionFramePosition=[0, 0, FINGER_LENGTH + PALM_HALF[2]],
             physicsClientId=c,
         )
         palm_vis = pb.createVisualShape(
-            pb.GEOM_BOX, halfExtents=PALM_HALF, visualFramePosition=[0, 0, FINGER_LENGTH + PALM_HALF[2]],
-            rgbaColor=[0.3, 0.3, 0.3, 1], physicsClientId=c,
+            pb.GEOM_BOX,
+            halfExtents=PALM_HALF,
+            visualFramePosition=[0, 0, FINGER_LENGTH + PALM_HALF[2]],
+            rgbaColor=[0.3, 0.3, 0.3, 1],
+            physicsClientId=c,
         )
         cols, viss = [], []
         for sign in (1, -1):
             frame = [sign * FINGER_HALF[0], 0, FINGER_HALF[2]]
-            cols.append(pb.createCollisionShape(
-                pb.GEOM_BOX, halfExtents=FINGER_HALF, collisionFramePosition=frame, physicsClientId=c))
-            viss.append(pb.createVisualShape(
-                pb.GEOM_BOX, halfExtents=FINGER_HALF, visualFramePosition=frame,
-                rgbaColor=[0.15, 0.15, 0.15, 1], physicsClientId=c))
+            cols.append(
+                pb.createCollisionShape(
+                    pb.GEOM_BOX, halfExtents=FINGER_HALF, collisionFramePosition=frame, physicsClientId=c
+                )
+            )
+            viss.append(
+                pb.createVisualShape(
+                    pb.GEOM_BOX,
+                    halfExtents=FINGER_HALF,
+                    visualFramePosition=frame,
+                    rgbaColor=[0.15, 0.15, 0.15, 1],
+                    physicsClientId=c,
+                )
+            )
         self.body = pb.createMultiBody(
             baseMass=0.3,
             baseCollisionShapeIndex=palm_col,
@@ -71,8 +85,13 @@ class Gripper:
         )
         for link in (0, 1):
             pb.changeDynamics(
-                self.body, link, lateralFriction=physics.finger_friction, spinningFriction=0.002,
-                jointLowerLimit=0.0, jointUpperLimit=MAX_OPENING / 2, physicsClientId=c,
+                self.body,
+                link,
+                lateralFriction=physics.finger_friction,
+                spinningFriction=0.002,
+                jointLowerLimit=0.0,
+                jointUpperLimit=MAX_OPENING / 2,
+                physicsClientId=c,
             )
         pb.changeDynamics(self.body, -1, lateralFriction=0.5, physicsClientId=c)
         self.constraint = pb.createConstraint(
@@ -104,8 +123,11 @@ class Gripper:
         self.target_pos = np.asarray(position, dtype=np.float64)
         self.target_yaw = yaw
         pb.changeConstraint(
-            self.constraint, list(position), jointChildFrameOrientation=yaw_quaternion(yaw),
-            maxForce=max_force, physicsClientId=self.client,
+            self.constraint,
+            list(position),
+            jointChildFrameOrientation=yaw_quaternion(yaw),
+            maxForce=max_force,
+            physicsClientId=self.client,
         )
 
     def move_towards(self, position: np.ndarray, speed: float = 0.4, max_force: float = 60.0):
@@ -130,8 +152,13 @@ class Gripper:
             for link in (0, 1):
                 pb.resetJointState(self.body, link, q, 0.0, physicsClientId=self.client)
         pb.setJointMotorControlArray(
-            self.body, [0, 1], pb.POSITION_CONTROL, targetPositions=[q, q],
-            forces=[self.grip_force, self.grip_force], positionGains=[0.08, 0.08], physicsClientId=self.client,
+            self.body,
+            [0, 1],
+            pb.POSITION_CONTROL,
+            targetPositions=[q, q],
+            forces=[self.grip_force, self.grip_force],
+            positionGains=[0.08, 0.08],
+            physicsClientId=self.client,
         )
 
     def opening(self) -> float:

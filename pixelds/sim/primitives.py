@@ -50,7 +50,9 @@ def grasp_height(ws: Workspace, heightmap: np.ndarray, x: float, y: float) -> fl
     return max(top - GRASP_DEPTH, MIN_TIP_HEIGHT)
 
 
-def pregrasp_opening(ws: Workspace, heightmap: np.ndarray, x: float, y: float, yaw: float, tip_z: float) -> float:
+def pregrasp_opening(
+    ws: Workspace, heightmap: np.ndarray, x: float, y: float, yaw: float, tip_z: float
+) -> float:
     """Finger opening for a pick, read off the heightmap like a depth-camera width estimate.
 
     Along the jaw axis through (x, y), whatever stands above the finger tips around the centre is what

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
 
-class Kind(str, Enum):
+class Kind(StrEnum):
     CUBE = "cube"
     BRICK = "brick"
     TRIANGLE = "triangle"  # short triangular-prism roof (House Building 1)
@@ -59,9 +59,12 @@ class Shape:
         """Vertices in the local frame, shape (V, 3)."""
         hx, hy, hz = self.half
         if not self.prism:
-            return np.array([[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+            return np.array(
+                [[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+            )
         return np.array(
-            [[sx * hx, sy * hy, -hz] for sx in (-1, 1) for sy in (-1, 1)] + [[0.0, sy * hy, hz] for sy in (-1, 1)]
+            [[sx * hx, sy * hy, -hz] for sx in (-1, 1) for sy in (-1, 1)]
+            + [[0.0, sy * hy, hz] for sy in (-1, 1)]
         )
 
     def halfspaces(self) -> tuple[np.ndarray, np.ndarray]:

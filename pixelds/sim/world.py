@@ -7,6 +7,7 @@ reproducible from their seed (PyBullet keeps contact caches between steps; a fre
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 
@@ -106,10 +107,8 @@ class World:
             self.client = -1
 
     def __del__(self) -> None:  # pragma: no cover - best effort at interpreter exit
-        try:
+        with contextlib.suppress(Exception):
             self.close()
-        except Exception:
-            pass
 
     def reset(self, kinds: list[Kind], rng: np.random.Generator, random_yaw: bool = True) -> None:
         """Rebuild the world with ``kinds`` at random non-overlapping poses, then let them settle."""
@@ -148,7 +147,8 @@ class World:
                     x = rng.uniform(ws.x_min + r + 0.01, ws.x_min + ws.size - r - 0.01)
                     y = rng.uniform(ws.y_min + r + 0.01, ws.y_min + ws.size - r - 0.01)
                     ok = all(
-                        math.hypot(x - px, y - py) >= _spawn_distance(kind, k, r + SHAPES[k].footprint_radius())
+                        math.hypot(x - px, y - py)
+                        >= _spawn_distance(kind, k, r + SHAPES[k].footprint_radius())
                         for (px, py, _), k in zip(placed, kinds, strict=False)
                     )
                     if ok:

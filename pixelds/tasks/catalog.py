@@ -12,7 +12,9 @@ def block_stacking(num_cubes: int = 4) -> TaskSpec:
     if not isinstance(num_cubes, int) or isinstance(num_cubes, bool) or not 2 <= num_cubes <= 6:
         raise ValueError(f"block_stacking: num_cubes must be an int from 2 to 6, got {num_cubes!r}")
     names = [f"c{i}" for i in range(num_cubes)]
-    goal = [Role(names[0], CUBE)] + [Role(n, CUBE, on=below) for below, n in zip(names, names[1:], strict=False)]
+    goal = [Role(names[0], CUBE)] + [
+        Role(n, CUBE, on=below) for below, n in zip(names, names[1:], strict=False)
+    ]
     return TaskSpec(
         name="block_stacking",
         env_id="pixelds/BlockStacking-v0",
@@ -75,7 +77,7 @@ def house_building_4() -> TaskSpec:
     return TaskSpec(
         name="house_building_4",
         env_id="pixelds/HouseBuilding4-v0",
-        description="Two cubes, a brick on both, two cubes side by side on the brick, the long roof on those.",
+        description="Two cubes, a brick on both, two cubes side by side on the brick, the long roof on top.",
         objects=(CUBE, CUBE, CUBE, CUBE, BRICK, ROOF),
         goal=(
             Role("a", CUBE),

@@ -52,7 +52,9 @@ class TaskSpec:
         for role in self.goal:
             for ref in (*role.supports, *((role.beside,) if role.beside else ())):
                 if ref not in seen:
-                    raise ValueError(f"task {self.name}: role {role.name!r} refers to {ref!r} before it is defined")
+                    raise ValueError(
+                        f"task {self.name}: role {role.name!r} refers to {ref!r} before it is defined"
+                    )
             seen.add(role.name)
         if sorted(r.kind for r in self.goal) != sorted(self.objects):
             raise ValueError(f"task {self.name}: goal roles must use exactly the task's objects")
