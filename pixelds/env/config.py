@@ -36,15 +36,43 @@ class EnvConfig:
             raise ValueError("config key 'max_steps' must be >= 1")
 
     @classmethod
-    def keys(cls) -> list[str]:
+    def field_names(cls) -> list[str]:
         return [f.name for f in dataclasses.fields(cls)]
 
     @classmethod
     def from_kwargs(cls, **kwargs) -> EnvConfig:
-        unknown = [k for k in kwargs if k not in cls]
+        unknown = [k for k in kwargs if k not in cls.field_names()]
         if unknown:
-            raise ValueError(f"unknown config key {unknown[0]!r}; valid keys: {', '.join(cls.keys())}")
+            raise ValueError(f"unknown config key {unknown[0]!r}; valid keys: {', '.join(cls.field_names())}")
         return cls(**kwargs)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """``["num_cubes=3", "random_yaw=false"]`` -> ``{"num_cubes": 3, "random_yaw": False}``.
+
+    Values are parsed as int, float, bool or null; keys are checked by :class:`EnvConfig`.
+    """
+    out: dict = {}
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"expected KEY=VALUE, got {item!r}")
+        key, raw = item.split("=", 1)
+        low = raw.strip().lower()
+        value: object
+        if low in ("true", "false"):
+            value = low == "true"
+        elif low in ("none", "null"):
+            value = None
+        else:
+            try:
+                value = int(raw)
+            except ValueError:
+                try:
+                    value = float(raw)
+                except ValueError:
+                    value = raw
+        out[key.strip()] = value
+    return out
