@@ -115,7 +115,11 @@ def _role_holds(kinds, sups, pairs, role, obj) -> bool:
     if role.on is None:
         ok = s == ("T",)
     elif isinstance(role.on, str):
-        ok = s[0] == "O" and s[1] == obj[role.on] and (s[2] == "centred" or (s[2] == "end" and kinds[o] == Kind.CUBE))
+        ok = (
+            s[0] == "O"
+            and s[1] == obj[role.on]
+            and (s[2] == "centred" or (s[2] == "end" and kinds[o] == Kind.CUBE))
+        )
     else:
         a, b = sorted((obj[role.on[0]], obj[role.on[1]]))
         ok = s == ("S", a, b, True) and (a, b) in pairs

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from independent_search import ExhaustiveTau, encode
 
 import pixelds
-from independent_search import ExhaustiveTau, encode
 from pixelds.tasks.catalog import TASKS
 
 
@@ -83,6 +83,9 @@ def test_tau_matches_exhaustive_search_on_reached_states(task):
     env.close()
     # Noise must actually take the scenes off the expert's path, into the tricky situations too.
     assert len(distinct) >= {"house_building_2": 10}.get(task, 25)
-    wanted = {"block_stacking": "two stacks of two", "house_building_2": "roof on a single cube",
-              "house_building_1": "triangle on a lone cube"}.get(task)
+    wanted = {
+        "block_stacking": "two stacks of two",
+        "house_building_2": "roof on a single cube",
+        "house_building_1": "triangle on a lone cube",
+    }.get(task)
     assert wanted is None or wanted in situations

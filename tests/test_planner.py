@@ -6,8 +6,8 @@ import random
 from collections import deque
 
 import pytest
-
 from independent_search import ExhaustiveTau, encode
+
 from pixelds.expert.abstraction import CENTRED, END, HELD, TABLE, AbstractState
 from pixelds.expert.planner import Planner, apply, heuristic, intents, is_goal
 from pixelds.sim.shapes import Kind
@@ -22,8 +22,13 @@ def start_state(task) -> AbstractState:
 
 @pytest.mark.parametrize(
     "name,expected",
-    [("block_stacking", 6), ("house_building_1", 6), ("house_building_2", 4), ("house_building_3", 6),
-     ("house_building_4", 10)],
+    [
+        ("block_stacking", 6),
+        ("house_building_1", 6),
+        ("house_building_2", 4),
+        ("house_building_3", 6),
+        ("house_building_4", 10),
+    ],
 )
 def test_tau_from_start_matches_spec_table(name, expected):
     task = get_task(name)

@@ -9,7 +9,9 @@ from pixelds.tasks.catalog import TASKS
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--task", default="block_stacking", help=f"one of: {', '.join(TASKS)} (default: %(default)s)")
+    p.add_argument(
+        "--task", default="block_stacking", help=f"one of: {', '.join(TASKS)} (default: %(default)s)"
+    )
     p.add_argument("--seed", type=int, default=0, help="episode seed (default: %(default)s)")
     p.add_argument("--out", default="episode.png", help="output PNG path (default: %(default)s)")
     p.add_argument(
@@ -31,7 +33,9 @@ def run(args: argparse.Namespace) -> int:
     frames = record_expert_episode(env, seed)
     save_episode_figure(frames, args.out, title=f"{env.task.name}  seed {seed}")
     last = frames[-1]
-    outcome = "success" if last.info["success"] else ("invalid scene" if last.info["invalid"] else "not solved")
+    outcome = (
+        "success" if last.info["success"] else ("invalid scene" if last.info["invalid"] else "not solved")
+    )
     print(f"{env.task.name} seed {seed}: {len(frames) - 1} steps, {outcome}; wrote {args.out}")
     env.close()
     return 0

@@ -22,6 +22,8 @@ FINGER_LENGTH = 0.04
 FINGER_HALF = (0.003, 0.01, FINGER_LENGTH / 2)  # thickness (jaw axis), width, length
 PALM_HALF = (0.014, 0.012, 0.008)  # small: the finger carriage is not a collision body
 MAX_OPENING = 0.104  # distance between the inner finger faces when fully open
+FINGER_SPEED = 0.25  # m/s per finger
+FINGER_GAIN = 0.3
 PARK = (0.0, 0.0, 1.0)  # out of the camera's way
 
 
@@ -151,15 +153,17 @@ class Gripper:
         if instant:
             for link in (0, 1):
                 pb.resetJointState(self.body, link, q, 0.0, physicsClientId=self.client)
-        pb.setJointMotorControlArray(
-            self.body,
-            [0, 1],
-            pb.POSITION_CONTROL,
-            targetPositions=[q, q],
-            forces=[self.grip_force, self.grip_force],
-            positionGains=[0.08, 0.08],
-            physicsClientId=self.client,
-        )
+        for link in (0, 1):
+            pb.setJointMotorControl2(
+                self.body,
+                link,
+                pb.POSITION_CONTROL,
+                targetPosition=q,
+                force=self.grip_force,
+                positionGain=FINGER_GAIN,
+                maxVelocity=FINGER_SPEED,
+                physicsClientId=self.client,
+            )
 
     def opening(self) -> float:
         states = pb.getJointStates(self.body, [0, 1], physicsClientId=self.client)

@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 GRASP_DEPTH = 0.018  # finger tips this far below the local top surface
 MIN_TIP_HEIGHT = 0.003  # never drive the finger tips into the table
 APPROACH_CLEARANCE = 0.006
-LIFT_HEIGHT = 0.05
+LIFT_HEIGHT = 0.03
 PICK_WINDOW = 0.007  # radius (m) of the patch whose highest point sets the grasp height
 GRIPPER_REACH = 0.058  # radius (m) the open fingers sweep around the TCP
 PREGRASP_MARGIN = 0.016  # the open fingers clear the object by this much in total
@@ -95,7 +95,7 @@ def pick(world: World, heightmap: np.ndarray, x: float, y: float, yaw: float) ->
     g.set_opening(0.0)
     for k in range(40):
         world.step()
-        if k >= 6 and g.finger_speed() < 0.01:
+        if k >= 4 and g.finger_speed() < 0.03:
             break
     for _ in g.move_towards(np.array([x, y, z + LIFT_HEIGHT]), speed=0.6):
         world.step()

@@ -41,7 +41,9 @@ def _draw_action(ax, action: np.ndarray, num_rotations: int, holding: bool) -> N
     ax.plot([col], [row], marker="o", color=color, ms=4)
 
 
-def save_episode_figure(frames: list[Frame], out: str | Path, title: str = "", num_rotations: int = 8) -> Path:
+def save_episode_figure(
+    frames: list[Frame], out: str | Path, title: str = "", num_rotations: int = 8
+) -> Path:
     """One row per state: camera, heightmap (+ next action), in-hand image."""
     import matplotlib
 

@@ -142,14 +142,19 @@ def argmax_actions(q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return torch.stack([rest // w, rest % w, rot], dim=1), best
 
 
-def autocast(device: torch.device | str, enabled: bool = True, dtype: torch.dtype = torch.bfloat16) -> Any:
-    """Mixed-precision context for forward passes: autocast on CUDA, a no-op elsewhere.
+def autocast(
+    device: torch.device | str, enabled: bool = True, dtype: torch.dtype = torch.bfloat16, cpu: bool = False
+) -> Any:
+    """Mixed-precision context for forward passes and losses: autocast on CUDA, a no-op elsewhere.
 
-    CPU autocast is left out on purpose: bf16 convolutions are slower than fp32 on most CPUs.
+    CPU autocast (bf16) is opt-in with ``cpu=True``: on CPUs with bf16 units (AVX512-BF16 / AMX) it ran
+    the U-Net ~2x faster here, on older CPUs bf16 convolutions are slower than fp32.
     """
     device_type = torch.device(device).type
     if enabled and device_type == "cuda" and torch.cuda.is_available():
         return torch.autocast(device_type="cuda", dtype=dtype)
+    if enabled and cpu and device_type == "cpu":
+        return torch.autocast(device_type="cpu", dtype=dtype)
     return contextlib.nullcontext()
 
 

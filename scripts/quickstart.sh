@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Quickstart: create (or reuse) .venv, install pixelds with its pinned dependencies, run the main job.
+#   bash scripts/quickstart.sh            # install + main job
+#   bash scripts/quickstart.sh --install  # install only
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PY=${PYTHON:-python3.11}
+command -v "$PY" >/dev/null 2>&1 || PY=python3
+"$PY" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "pixelds needs Python >= 3.11")'
+
+if [ ! -x .venv/bin/python ]; then
+  echo "== creating .venv with $("$PY" --version)"
+  "$PY" -m venv .venv
+fi
+# Reinstall only when pyproject.toml changed (the install is editable, so code changes need none) (the first install is ~3 minutes and ~9 GB).
+stamp=.venv/.pixelds-installed
+if [ ! -f "$stamp" ] || ! cmp -s pyproject.toml "$stamp"; then
+  echo "== installing pixelds and its pinned dependencies into .venv"
+  .venv/bin/python -m pip install --quiet --upgrade pip
+  .venv/bin/python -m pip install --quiet -e '.[dev]'
+  cp pyproject.toml "$stamp"
+fi
+
+[ "${1:-}" = "--install" ] && exit 0
+
+mkdir -p outputs
+echo "== main job: expert rollout on block_stacking, picture of every step"
+.venv/bin/pixelds render --task block_stacking --seed 0 --out outputs/quickstart.png
