@@ -6,9 +6,12 @@ import argparse
 import importlib
 import sys
 
+from pixelds.errors import PixeldsError
+
 # name -> module under pixelds.cli providing ``add_arguments(parser)`` and ``run(args) -> int``
 COMMANDS = {
     "render": "Roll out the expert on one seed and save a picture of every step.",
+    "generate": "Write expert rollouts as a LeRobot dataset (resumable, sharded, Ray-capable).",
 }
 
 
@@ -38,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args._module.run(args) or 0)
-    except (ValueError, OSError) as exc:
+    except (PixeldsError, ValueError, OSError) as exc:
         # Bad input and I/O problems get one clear line, not a traceback.
         print(f"pixelds {args.command}: error: {exc}", file=sys.stderr)
         return 1

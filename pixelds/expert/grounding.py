@@ -24,6 +24,7 @@ from pixelds.sim.world import ObjectState
 
 FINGER_ROOM = 0.018  # finger pad plus pre-grasp margin beyond an object's side
 ALIGN_WEIGHT = 0.01  # metres of cost per radian of misalignment: a tie-breaker, not a veto
+_STRIP = np.linspace(0.0, 1.0, 7)
 _PAD_ALONG = np.linspace(0.0, 1.0, 5)  # sample points across a finger pad's sweep ...
 _PAD_ACROSS = np.linspace(-FINGER_HALF[1], FINGER_HALF[1], 5)  # ... and across its width
 
@@ -212,10 +213,10 @@ class Grounder:
             spot = anchor.position[:2] + PAIR_SPACING * u
             if not self.ws.contains(spot[0], spot[1], margin=0.045):
                 continue
-            mid = anchor.position[:2] + PAIR_SPACING / 2 * u
-            room = min(
-                self._clearance(states, spot, {held, j}) - r, self._clearance(states, mid, {held, j}) - 0.02
-            )
+            # The pair and whatever will span it cover the strip from the anchor's far side to the
+            # new cube's far side: keep all of it clear of the other objects' keep-out zones.
+            strip = anchor.position[:2] + np.outer(_STRIP, u) * (PAIR_SPACING + 0.03) - 0.015 * u
+            room = min(self._clearance(states, p, {held, j}) for p in strip) - r
             out.append((spot, heading, max(0.0, 0.01 - room)))
         return out or [(anchor.position[:2] + PAIR_SPACING * np.array([1.0, 0.0]), 0.0, 1.0)]
 

@@ -106,9 +106,11 @@ class World:
             pb.disconnect(physicsClientId=self.client)
             self.client = -1
 
-    def __del__(self) -> None:  # pragma: no cover - best effort at interpreter exit
-        with contextlib.suppress(Exception):
+    def __del__(self) -> None:  # pragma: no cover - best effort, also at interpreter exit
+        try:
             self.close()
+        except Exception:  # noqa: SIM105 - contextlib may already be torn down at exit
+            pass
 
     def reset(self, kinds: list[Kind], rng: np.random.Generator, random_yaw: bool = True) -> None:
         """Rebuild the world with ``kinds`` at random non-overlapping poses, then let them settle."""

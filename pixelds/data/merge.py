@@ -1,0 +1,179 @@
+"""Combine LeRobot v3.0 datasets with identical features into one, 2-D array features included.
+
+lerobot 0.4.4's ``aggregate_datasets`` goes through pandas, which cannot hold our 90 x 90 heightmaps
+("ArrowTypeError: Did not pass numpy.dtype object"). This merge stays in Arrow: it concatenates the
+data and episode tables of the selected episodes, renumbers ``episode_index``, ``index``,
+``task_index`` and the per-episode file pointers, aggregates the per-episode statistics with
+lerobot's own ``aggregate_stats`` and writes ``info.json``/``stats.json``/``tasks.parquet`` with
+lerobot's own writers. ``tests/test_data_merge.py`` checks it against lerobot's ``aggregate_datasets``
+on features pandas can hold, and stock ``LeRobotDataset`` loading of the result.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+from pixelds.data.layout import read_json
+
+FRAMES_PER_FILE = 20_000  # about 14 MB of compressed 90 x 90 heightmaps per data file
+EPISODES_FILE = "meta/episodes/chunk-000/file-000.parquet"
+
+
+@dataclass
+class Source:
+    """Episodes to take from one dataset, by their episode_index there, in output order."""
+
+    root: Path
+    episodes: list[int]
+
+
+def _concat(tables: list[pa.Table]) -> pa.Table:
+    """Concatenate tables whose columns may come in different orders."""
+    names = tables[0].column_names
+    return pa.concat_tables([t.select(names) for t in tables])
+
+
+def _read_tables(folder: Path) -> pa.Table:
+    files = sorted(folder.glob("chunk-*/file-*.parquet"))
+    if not files:
+        raise FileNotFoundError(f"no parquet files under {folder}")
+    return _concat([pq.read_table(f) for f in files])
+
+
+def _take_episodes(table: pa.Table, episodes: list[int]) -> pa.Table:
+    """Rows of ``episodes`` in that order (each episode's rows keep their own order)."""
+    ep_col = table.column("episode_index").to_numpy()
+    order = np.argsort(ep_col, kind="stable")
+    sorted_eps = ep_col[order]
+    parts = []
+    for e in episodes:
+        lo, hi = np.searchsorted(sorted_eps, [e, e + 1])
+        if lo == hi:
+            raise ValueError(f"episode {e} is missing from the source data")
+        parts.append(order[lo:hi])
+    idx = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+    return table.take(pa.array(idx))
+
+
+def _replace(table: pa.Table, name: str, values: np.ndarray) -> pa.Table:
+    i = table.schema.get_field_index(name)
+    return table.set_column(i, table.schema.field(i), pa.array(values, type=table.schema.field(i).type))
+
+
+def _episode_stats(row: dict, features: dict) -> dict:
+    stats: dict = {}
+    for key, value in row.items():
+        if not key.startswith("stats/"):
+            continue
+        _, feat, stat = key.split("/", 2)
+        if feat not in features:
+            continue
+        stats.setdefault(feat, {})[stat] = np.asarray(value)
+    return stats
+
+
+def merge(sources: list[Source], out_root: Path) -> tuple[int, int]:
+    """Write the selected episodes of ``sources`` as one new dataset at ``out_root`` (must not exist).
+
+    Returns (episodes, frames).
+    """
+    from lerobot.datasets.compute_stats import aggregate_stats
+    from lerobot.datasets.utils import write_info, write_stats
+
+    sources = [s for s in sources if s.episodes]
+    if not sources:
+        raise ValueError("nothing to merge")
+    out_root = Path(out_root)
+    if out_root.exists():
+        raise FileExistsError(f"{out_root} already exists")
+    infos = [read_json(s.root / "meta/info.json") for s in sources]
+    features = infos[0]["features"]
+    for s, info in zip(sources, infos, strict=True):
+        if info["features"] != features or info["fps"] != infos[0]["fps"]:
+            raise ValueError(f"{s.root} has different features or fps; cannot merge")
+    tasks = [pq.read_table(s.root / "meta/tasks.parquet") for s in sources]
+    if any(not t.equals(tasks[0]) for t in tasks):
+        raise ValueError("sources have different task lists; cannot merge")
+
+    (out_root / "meta/episodes/chunk-000").mkdir(parents=True)
+    (out_root / "data").mkdir(parents=True)
+
+    writer: pq.ParquetWriter | None = None
+    file_index = frames_in_file = total_frames = total_episodes = 0
+    episode_rows: list[pa.Table] = []
+    all_stats: list[dict] = []
+
+    def open_writer(schema: pa.Schema) -> pq.ParquetWriter:
+        path = out_root / f"data/chunk-000/file-{file_index:03d}.parquet"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return pq.ParquetWriter(path, schema=schema, compression="zstd")
+
+    for src in sources:
+        data = _take_episodes(_read_tables(src.root / "data"), src.episodes)
+        if writer is not None:
+            data = data.select(writer.schema.names)
+        eps = _take_episodes(_read_tables(src.root / "meta/episodes"), src.episodes)
+        lengths = eps.column("length").to_numpy()
+        ep_of_row = data.column("episode_index").to_numpy()
+        remap = {old: total_episodes + i for i, old in enumerate(src.episodes)}
+        data = _replace(data, "episode_index", np.array([remap[e] for e in ep_of_row], dtype=np.int64))
+        data = _replace(data, "index", np.arange(total_frames, total_frames + data.num_rows, dtype=np.int64))
+        data = _replace(data, "task_index", np.zeros(data.num_rows, dtype=np.int64))
+        starts = total_frames + np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+        file_of_ep = np.empty(len(lengths), dtype=np.int64)
+        offset = 0
+        for i, n in enumerate(lengths):
+            if writer is not None and frames_in_file + n > FRAMES_PER_FILE:
+                writer.close()
+                writer, file_index, frames_in_file = None, file_index + 1, 0
+            if writer is None:
+                writer = open_writer(data.schema)
+            writer.write_table(data.slice(offset, n))
+            file_of_ep[i] = file_index
+            frames_in_file += int(n)
+            offset += int(n)
+        n_eps = len(lengths)
+        eps = _replace(
+            eps, "episode_index", np.arange(total_episodes, total_episodes + n_eps, dtype=np.int64)
+        )
+        eps = _replace(eps, "dataset_from_index", starts)
+        eps = _replace(eps, "dataset_to_index", starts + lengths)
+        eps = _replace(eps, "data/chunk_index", np.zeros(n_eps, dtype=np.int64))
+        eps = _replace(eps, "data/file_index", file_of_ep)
+        eps = _replace(eps, "meta/episodes/chunk_index", np.zeros(n_eps, dtype=np.int64))
+        eps = _replace(eps, "meta/episodes/file_index", np.zeros(n_eps, dtype=np.int64))
+        episode_rows.append(eps)
+        stat_cols = [c for c in eps.column_names if c.startswith("stats/")]
+        for row in eps.select(stat_cols).to_pylist():
+            all_stats.append(_episode_stats(row, features))
+        total_frames += data.num_rows
+        total_episodes += n_eps
+    if writer is not None:
+        writer.close()
+
+    episodes_table = _concat(episode_rows)
+    pq.write_table(episodes_table, out_root / EPISODES_FILE, compression="zstd")
+    (out_root / "meta/tasks.parquet").write_bytes((sources[0].root / "meta/tasks.parquet").read_bytes())
+    info = copy.deepcopy(infos[0])
+    info.update(total_episodes=total_episodes, total_frames=total_frames, total_tasks=len(tasks[0]))
+    info["splits"] = {"train": f"0:{total_episodes}"}
+    write_info(info, out_root)
+    write_stats(aggregate_stats(all_stats), out_root)
+    return total_episodes, total_frames
+
+
+def dataset_episode_count(root: Path) -> int:
+    return int(read_json(Path(root) / "meta/info.json")["total_episodes"])
+
+
+def count_check(root: Path) -> tuple[int, int]:
+    """(episodes, frames) as stored in the data files, for cross-checking info.json."""
+    data = _read_tables(Path(root) / "data")
+    return len(pc.unique(data.column("episode_index"))), data.num_rows

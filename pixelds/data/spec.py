@@ -1,0 +1,117 @@
+"""What a dataset is: the generation spec, and the pixelds metadata written into ``meta/pixelds.json``."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+from pixelds.data.features import lerobot_features
+from pixelds.data.seeds import seed_ranges, split_of, split_rule
+from pixelds.env.config import EnvConfig
+from pixelds.tasks.catalog import get_task
+
+FORMAT = "pixelds-dataset/1"
+
+
+@dataclass(frozen=True)
+class GenerationSpec:
+    """Everything that decides a dataset's content, except how many episodes it has."""
+
+    task: str
+    env: dict = field(default_factory=dict)  # EnvConfig overrides (num_cubes, pixels, ...)
+    seed_start: int = 0
+    keep_failures: bool = False
+    format: str = FORMAT
+
+    def env_config(self) -> EnvConfig:
+        return EnvConfig.from_kwargs(**self.env)
+
+    def task_spec(self):
+        num_cubes = self.env.get("num_cubes")
+        return get_task(self.task, **({"num_cubes": num_cubes} if num_cubes is not None else {}))
+
+    def features(self) -> dict:
+        cfg = self.env_config()
+        return lerobot_features(cfg.pixels, cfg.in_hand_size)
+
+    def task_text(self) -> str:
+        return self.task_spec().description
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> GenerationSpec:
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in known})
+
+    def differences(self, other: GenerationSpec) -> list[str]:
+        a, b = self.to_dict(), other.to_dict()
+        return [f"{k}: {b.get(k)!r} here vs {a.get(k)!r} requested" for k in a if a.get(k) != b.get(k)]
+
+
+def combined_digest(episode_digests: list[str]) -> str:
+    """Dataset content digest: SHA-256 over the per-episode digests in episode order."""
+    h = hashlib.sha256()
+    for d in episode_digests:
+        h.update(bytes.fromhex(d))
+    return h.hexdigest()
+
+
+def build_metadata(
+    spec: GenerationSpec,
+    kept: list[int],
+    digests: list[str],
+    frames: int,
+    seed_stop: int,
+    discarded: list[int],
+    failed_kept: list[int],
+    command: str,
+) -> dict[str, Any]:
+    import lerobot
+
+    from pixelds import __version__
+
+    splits = [split_of(s) for s in kept]
+    attempts = seed_stop - spec.seed_start
+    successes = attempts - len(discarded) - len(failed_kept)
+    return {
+        "format": FORMAT,
+        "pixelds_version": __version__,
+        "lerobot_version": getattr(lerobot, "__version__", "unknown"),
+        "generation": spec.to_dict(),
+        "env_config": spec.env_config().to_dict(),
+        "task_description": spec.task_text(),
+        "command": command,
+        "counts": {"episodes": len(kept), "frames": frames},
+        "seeds": {
+            "start": spec.seed_start,
+            "stop": seed_stop,
+            "kept": kept,
+            "discarded": discarded,
+            "failed_kept": failed_kept,
+        },
+        "seed_ranges": seed_ranges(),
+        "split": {
+            **split_rule(),
+            "train_episodes": [i for i, s in enumerate(splits) if s == "train"],
+            "valid_episodes": [i for i, s in enumerate(splits) if s == "valid"],
+        },
+        "expert": {
+            "attempts": attempts,
+            "successes": successes,
+            "success_rate": successes / attempts if attempts else None,
+        },
+        "digest": {
+            "algorithm": "sha256 over per-episode sha256 (episode_digest) in episode order",
+            "value": combined_digest(digests),
+            "episodes": digests,
+        },
+    }
+
+
+def spec_fingerprint(spec: GenerationSpec) -> str:
+    return hashlib.sha256(json.dumps(spec.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
