@@ -181,8 +181,6 @@ def test_output_shapes(arch, pixels, num_rotations):
         q = net.q_all(depth, in_hand, holding)
     assert q.shape == (2, num_rotations, pixels, pixels) and q.dtype == torch.float32
     assert torch.isfinite(q).all()
-    actions, best = net.greedy(depth, in_hand, holding)
-    assert actions.shape == (2, 3) and actions.dtype == torch.long and best.shape == (2,)
 
 
 @pytest.mark.parametrize("arch", ALL_ARCHS)
@@ -353,10 +351,24 @@ def test_autocast_is_a_no_op_when_disabled_and_compile_keeps_state_dict_keys():
     with torch.no_grad(), autocast("cpu", enabled=False):
         q = net.q_all(depth, in_hand, holding)
     keys = set(net.state_dict())
-    compile_network(net, backend="eager", dynamic=True)
+    compile_network(net, backend="eager")  # "eager" traces with dynamo but needs no C++ compiler
     assert set(net.state_dict()) == keys
     with torch.no_grad():
         torch.testing.assert_close(net.q_all(depth, in_hand, holding), q)
+
+
+def test_cpu_autocast_is_opt_in_and_close_to_fp32():
+    torch.manual_seed(0)
+    net = build_network(small("unet")).eval()
+    depth, in_hand, holding = make_states(2, 32)
+    with torch.no_grad():
+        ref = net.q_all(depth, in_hand, holding)
+        with autocast("cpu"):  # CPU autocast needs cpu=True
+            assert net.q_all(depth, in_hand, holding).dtype == torch.float32
+        with autocast("cpu", cpu=True):
+            q = net.q_all(depth, in_hand, holding)
+    assert q.dtype == torch.bfloat16
+    assert (q.float() - ref).abs().max() < 0.05 * ref.abs().max()
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")

@@ -33,7 +33,7 @@ def seed_ranges() -> dict:
     return {
         "dataset": [0, EVAL_SEED_START],
         "evaluation": [EVAL_SEED_START, SEED_LIMIT],
-        "note": "half-open ranges [start, stop); pixelds never generates dataset episodes from evaluation seeds",
+        "note": "half-open ranges [start, stop); dataset episodes never use evaluation seeds",
     }
 
 
