@@ -7,7 +7,6 @@ reproducible from their seed (PyBullet keeps contact caches between steps; a fre
 
 from __future__ import annotations
 
-import contextlib
 import math
 from dataclasses import dataclass
 
@@ -107,9 +106,9 @@ class World:
             self.client = -1
 
     def __del__(self) -> None:  # pragma: no cover - best effort, also at interpreter exit
-        try:
+        try:  # noqa: SIM105 - contextlib may already be torn down at interpreter exit
             self.close()
-        except Exception:  # noqa: SIM105 - contextlib may already be torn down at exit
+        except Exception:
             pass
 
     def reset(self, kinds: list[Kind], rng: np.random.Generator, random_yaw: bool = True) -> None:
