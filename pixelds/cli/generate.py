@@ -27,7 +27,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--out", default=None, help="dataset folder (default: outputs/datasets/TASK)")
     p.add_argument(
-        "--repo-id", default=None, help="Hugging Face repo id recorded in the dataset (default: local/TASK)"
+        "--repo-id",
+        default=None,
+        help="Hugging Face repo id to record in meta/pixelds.json (default: local/TASK)",
     )
     p.add_argument("--resume", action="store_true", help="complete or extend the dataset already in --out")
     p.add_argument("--keep-failures", action="store_true", help="also store episodes the expert failed")

@@ -8,14 +8,24 @@ import sys
 
 from pixelds.errors import PixeldsError
 
-# name -> module under pixelds.cli providing ``add_arguments(parser)`` and ``run(args) -> int``
+# name -> one-line help. Each lives in pixelds/cli/<name with - as _>.py and provides
+# ``add_arguments(parser)`` and ``run(args) -> int``; only the invoked one is imported.
 COMMANDS = {
     "render": "Roll out the expert on one seed and save a picture of every step.",
     "generate": "Write expert rollouts as a LeRobot dataset (resumable, sharded, Ray-capable).",
+    "validate": "Check a dataset: schema, counts, loadability, tau* consistency, digest.",
+    "export-hdf5": "Export a dataset to HDF5 in the robomimic layout.",
+    "card": "Render the dataset card (README.md + preview.png) into a dataset folder.",
+    "push": "Publish a dataset with its card to the Hugging Face Hub.",
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _module(name: str):
+    return importlib.import_module(f"pixelds.cli.{name.replace('-', '_')}")
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser; only ``command``'s module is imported and given its arguments."""
     parser = argparse.ArgumentParser(
         prog="pixelds",
         description="Pixel-wise pick/place learning from demonstrations: tasks, expert, datasets, training.",
@@ -23,10 +33,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"pixelds {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, help_text in COMMANDS.items():
-        module = importlib.import_module(f"pixelds.cli.{name.replace('-', '_')}")
-        p = sub.add_parser(name, help=help_text, description=module.__doc__)
-        module.add_arguments(p)
-        p.set_defaults(_module=module)
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        if command == name:
+            module = _module(name)
+            p.description = module.__doc__
+            p.formatter_class = argparse.RawDescriptionHelpFormatter
+            module.add_arguments(p)
+            p.set_defaults(_module=module)
     return parser
 
 
@@ -37,7 +50,9 @@ def _version() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
     try:
         return int(args._module.run(args) or 0)

@@ -41,6 +41,7 @@ class GenerateResult:
     write_s: float = 0.0  # the writer's busy time (storing episodes, committing shards)
     wait_s: float = 0.0  # the writer waiting for the next episode
     merge_s: float = 0.0
+    startup_s: float = 0.0  # starting the workers and importing lerobot (overlapped)
     notes: list[str] = field(default_factory=list)
 
 
@@ -134,10 +135,18 @@ def _run_local(
     max_in_flight = 2 * workers + 2
     bar = tqdm(total=need, desc=f"{spec.task}", unit="ep", disable=not progress, smoothing=0.1)
     kept = 0
+    t_start = time.perf_counter()
     with ctx.Pool(workers, initializer=_init_worker, initargs=(spec.to_dict(),)) as pool:
         window: deque = deque()
         seed = next_seed
-        writer = ShardWriter(paths, features, task_text, repo_id, seed)
+        while len(window) < max_in_flight and len(window) < need:
+            window.append(pool.apply_async(_rollout, (seed,)))
+            seed += 1
+        import lerobot.datasets.lerobot_dataset  # noqa: F401 - slow first import, overlapped with worker start-up
+
+        window[0].wait()
+        result.startup_s += time.perf_counter() - t_start
+        writer = ShardWriter(paths, features, task_text, repo_id, next_seed)
         while kept < need:
             while len(window) < max_in_flight and kept + len(window) < need:
                 window.append(pool.apply_async(_rollout, (seed,)))
@@ -173,7 +182,7 @@ def _run_local(
 
 # ----------------------------------------------------------------------------- merging
 def _merge_into_place(
-    paths: DatasetPaths, spec: GenerationSpec, episodes: int, command: str
+    paths: DatasetPaths, spec: GenerationSpec, episodes: int, command: str, repo_id: str
 ) -> tuple[int, int]:
     """Merge the committed dataset and the shards' first ``episodes`` episodes, then swap it in."""
     meta = _committed_meta(paths)
@@ -215,7 +224,7 @@ def _merge_into_place(
     n_ep, n_fr = merge(sources, merged)
     if n_ep != len(kept) or n_fr != frames:
         raise RuntimeError(f"merge produced {n_ep} episodes / {n_fr} frames, expected {len(kept)} / {frames}")
-    metadata = build_metadata(spec, kept, digests, frames, seed_stop, discarded, failed, command)
+    metadata = build_metadata(spec, kept, digests, frames, seed_stop, discarded, failed, command, repo_id)
     write_json_atomic(merged / "meta/pixelds.json", metadata)
     fault_point("merge")
     write_json_atomic(paths.swap_journal, {"merged": str(merged), "shards": [s.path for s in shards]})
@@ -253,6 +262,8 @@ def generate(
         raise PixeldsError(f"--episodes must be a positive integer, got {episodes!r}")
     if workers < 1:
         raise PixeldsError(f"--workers must be >= 1, got {workers}")
+    if backend not in ("local", "ray"):
+        raise PixeldsError(f"unknown backend {backend!r}; valid: local, ray")
     if commit_every < 1:
         raise PixeldsError(f"--commit-every must be >= 1, got {commit_every}")
     check_dataset_seed_start(spec.seed_start, episodes)
@@ -270,40 +281,35 @@ def generate(
         write_json_atomic(paths.spec, spec.to_dict())
         meta = _committed_meta(paths)
         have = meta["counts"]["episodes"] if meta else 0
-        next_seed = meta["seeds"]["stop"] if meta else spec.seed_start
-        for sh in list_shards(paths):
-            if sh.seed_start < next_seed:  # already merged before a kill removed it: stale
-                shutil.rmtree(sh.path, ignore_errors=True)
-                continue
-            have += len(sh.kept)
-            next_seed = sh.seed_stop
+        base = meta["seeds"]["stop"] if meta else spec.seed_start
         if have > episodes:
             raise PixeldsError(
                 f"{paths.root} already holds {have} episodes, more than the {episodes} asked for"
             )
-        if have < episodes:
-            need = episodes - have
-            if backend == "local":
+        if backend == "local":
+            next_seed = base
+            for sh in list_shards(paths):
+                if sh.seed_start != next_seed:  # merged already, or after a gap left by another plan
+                    shutil.rmtree(sh.path, ignore_errors=True)
+                    continue
+                have += len(sh.kept)
+                next_seed = sh.seed_stop
+            if have < episodes:
+                need = episodes - have
                 _run_local(paths, spec, need, next_seed, workers, commit_every, repo_id, progress, result)
-            elif backend == "ray":
-                from pixelds.data.ray_backend import run_ray
+        else:
+            from pixelds.data.ray_backend import run_ray
 
+            for sh in list_shards(paths):
+                if sh.seed_start < base:
+                    shutil.rmtree(sh.path, ignore_errors=True)
+            if have < episodes:
                 run_ray(
-                    paths,
-                    spec,
-                    need,
-                    next_seed,
-                    shards or max(workers, 1),
-                    repo_id,
-                    address,
-                    progress,
-                    result,
+                    paths, spec, episodes - have, base, shards or workers, repo_id, address, progress, result
                 )
-            else:
-                raise PixeldsError(f"unknown backend {backend!r}; valid: local, ray")
         if list_shards(paths) or not paths.has_dataset():
             t = time.perf_counter()
-            _merge_into_place(paths, spec, episodes, command)
+            _merge_into_place(paths, spec, episodes, command, repo_id)
             result.merge_s = time.perf_counter() - t
         else:
             result.notes.append("already complete; nothing to do")

@@ -70,6 +70,7 @@ def build_metadata(
     discarded: list[int],
     failed_kept: list[int],
     command: str,
+    repo_id: str = "",
 ) -> dict[str, Any]:
     import lerobot
 
@@ -86,6 +87,7 @@ def build_metadata(
         "env_config": spec.env_config().to_dict(),
         "task_description": spec.task_text(),
         "command": command,
+        "repo_id": repo_id,
         "counts": {"episodes": len(kept), "frames": frames},
         "seeds": {
             "start": spec.seed_start,

@@ -17,6 +17,7 @@ import numpy as np
 import pybullet as pb
 from gymnasium import spaces
 
+from pixelds.data.seeds import EVAL_SEED_START
 from pixelds.env.config import EnvConfig
 from pixelds.expert.abstraction import AbstractState, extract
 from pixelds.expert.grounding import Grounder, HandState, Scene
@@ -85,10 +86,11 @@ class PickPlaceEnv(gym.Env):
     # ----------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is None:
-            # Episodes are defined by their seed: draw one from the env's own generator.
+            # Episodes are defined by their seed: draw one from the env's own generator, below the
+            # evaluation range so that no unseeded episode can ever be an evaluation episode.
             if self._seed < 0:
                 super().reset(seed=None)
-            seed = int(self.np_random.integers(0, 2**31 - 1))
+            seed = int(self.np_random.integers(0, EVAL_SEED_START))
         else:
             seed = check_seed(seed)
             super().reset(seed=seed)

@@ -31,7 +31,7 @@ def record_expert_episode(env, seed: int) -> list[Frame]:
     return frames
 
 
-def _draw_action(ax, action: np.ndarray, num_rotations: int, holding: bool) -> None:
+def draw_action(ax, action: np.ndarray, num_rotations: int, holding: bool) -> None:
     row, col, rot = (int(v) for v in action)
     theta = rot * math.pi / num_rotations
     # imshow puts rows down and columns right; the jaw axis (cos, sin) in (row, col) is drawn as such.
@@ -64,7 +64,7 @@ def save_episode_figure(
         row[1].imshow(f.obs["depth"], cmap="viridis", vmin=0, vmax=vmax)
         label = "heightmap"
         if f.action is not None:
-            _draw_action(row[1], f.action, num_rotations, holding)
+            draw_action(row[1], f.action, num_rotations, holding)
             label += f"  next: {'place' if holding else 'pick'} {f.action.tolist()}"
         row[1].set_title(label, fontsize=9)
         row[2].imshow(f.obs["in_hand"], cmap="viridis", vmin=0, vmax=vmax)

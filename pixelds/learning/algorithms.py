@@ -1,0 +1,175 @@
+"""The algorithms of thesis table 5.1 (plus SDQfD and BC) as named combinations of loss terms.
+
+An algorithm is a value term (TD with a target network, Q* regression on gamma ** tau*, or none), an
+imitation term (cross-entropy over the whole action map, or a large margin, or none) applied to expert
+samples or to every labelled sample, an exploration rule, and a minibatch expert fraction. One trainer
+runs them all through :func:`compute_loss`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from pixelds.learning import losses
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    name: str
+    value: str | None  # "td" | "qstar" | None
+    imitation: str | None  # "ce" | "dqfd" | "sdqfd" | None
+    imitation_on: (
+        str  # "expert": samples whose executed action was the expert's; "labelled": any with a label
+    )
+    exploration: str  # "noise" (thesis Alg. 6) | "guided" (eq. 3.11) | "none"
+    expert_fraction: float | None  # share of expert transitions in each minibatch (None: uniform)
+    dqn_family: bool  # thesis batch size 32 (DQN variants) or 16 (the others)
+    summary: str
+
+    @property
+    def uses_target_network(self) -> bool:
+        return self.value == "td"
+
+    def online_needs(self, exploration: str) -> list[str]:
+        """What online training with this algorithm needs from a live expert."""
+        needs = []
+        if self.value == "qstar":
+            needs.append("tau* of the visited states (Q* targets)")
+        if exploration == "guided":
+            needs.append("expert actions for guided exploration")
+        if self.imitation_on == "labelled":
+            needs.append("expert labels for the visited states")
+        return needs
+
+
+ALGORITHMS: dict[str, Algorithm] = {
+    a.name: a
+    for a in (
+        Algorithm("dqn", "td", None, "expert", "noise", None, True, "DQN: Huber TD with a target network"),
+        Algorithm("dqn_qstar", "qstar", None, "expert", "noise", None, True, "DQN regressing on gamma**tau*"),
+        Algorithm(
+            "dqn_guided", "td", None, "expert", "guided", None, True, "DQN with expert-guided exploration"
+        ),
+        Algorithm(
+            "dqn_qstar_guided",
+            "qstar",
+            None,
+            "expert",
+            "guided",
+            None,
+            True,
+            "DQN+Q* with guided exploration",
+        ),
+        Algorithm(
+            "dagger",
+            None,
+            "ce",
+            "labelled",
+            "guided",
+            None,
+            False,
+            "modified DAgger: cross-entropy of every visited state against the expert's action",
+        ),
+        Algorithm(
+            "adet",
+            "td",
+            "ce",
+            "expert",
+            "guided",
+            0.5,
+            False,
+            "modified ADET: TD + w * tempered cross-entropy on expert samples, half-expert batches",
+        ),
+        Algorithm("adet_qstar", "qstar", "ce", "expert", "guided", 0.5, False, "ADET with the Q* value term"),
+        Algorithm(
+            "sdqfd",
+            "td",
+            "sdqfd",
+            "expert",
+            "noise",
+            0.5,
+            True,
+            "DQfD-style TD + strict large-margin loss on expert samples",
+        ),
+        Algorithm("bc", None, "ce", "expert", "none", None, False, "behaviour cloning on expert samples"),
+    )
+}
+
+
+@dataclass
+class TensorBatch:
+    depth: torch.Tensor
+    in_hand: torch.Tensor
+    holding: torch.Tensor
+    action: torch.Tensor
+    expert_action: torch.Tensor
+    reward: torch.Tensor
+    done: torch.Tensor
+    tau_next: torch.Tensor
+    next_depth: torch.Tensor
+    next_in_hand: torch.Tensor
+    next_holding: torch.Tensor
+    is_expert: torch.Tensor
+    weight: torch.Tensor
+
+    @classmethod
+    def from_numpy(cls, batch, device: torch.device) -> TensorBatch:
+        names = [f for f in cls.__dataclass_fields__]
+        return cls(**{n: torch.as_tensor(getattr(batch, n), device=device) for n in names})
+
+
+def compute_loss(
+    algo: Algorithm,
+    net,
+    target,
+    b: TensorBatch,
+    gamma: float,
+    ce_weight: float = 0.1,
+    temperature: float = 1.0,
+    margin: float = 0.1,
+) -> tuple[torch.Tensor, dict[str, float], torch.Tensor]:
+    """Total loss, the logged terms, and per-sample value errors (for prioritised replay)."""
+    terms: dict[str, float] = {}
+    total = torch.zeros((), device=b.depth.device)
+    need_map = algo.imitation is not None
+    if need_map:
+        q_map = net.q_all(b.depth, b.in_hand, b.holding)
+        flat = q_map.reshape(q_map.shape[0], -1)
+        _, _, h, w = q_map.shape
+        idx = b.action[:, 2] * (h * w) + b.action[:, 0] * w + b.action[:, 1]
+        q_sa = flat.gather(1, idx.unsqueeze(1)).squeeze(1)
+    else:
+        q_map = None
+        q_sa = net.q_at(b.depth, b.in_hand, b.holding, b.action)
+    errors = torch.zeros_like(q_sa)
+    if algo.value == "td":
+        with torch.no_grad():
+            _, next_max = target.greedy(b.next_depth, b.next_in_hand, b.next_holding)
+        per = losses.td_loss(q_sa, b.reward, b.done, next_max, gamma)
+        errors = (q_sa - losses.td_target(b.reward, b.done, next_max, gamma)).detach()
+    elif algo.value == "qstar":
+        per = losses.qstar_loss(q_sa, b.tau_next, gamma)
+        errors = (q_sa - losses.qstar_target(b.tau_next, gamma)).detach()
+    if algo.value is not None:
+        value = losses.masked_mean(per, weight=b.weight)
+        terms[f"loss_{algo.value}"] = float(value.detach())
+        total = total + value
+    if algo.imitation is not None:
+        labelled = (b.expert_action >= 0).all(dim=1)
+        mask = labelled & b.is_expert if algo.imitation_on == "expert" else labelled
+        safe = torch.where(labelled.unsqueeze(1), b.expert_action, torch.zeros_like(b.expert_action))
+        if algo.imitation == "ce":
+            per_im = losses.cross_entropy(q_map, safe, temperature)
+        elif algo.imitation == "dqfd":
+            per_im = losses.dqfd_margin(q_map, safe, margin)
+        else:
+            per_im = losses.sdqfd_margin(q_map, safe, margin)
+        im = losses.masked_mean(per_im, mask)
+        terms[f"loss_{algo.imitation}"] = float(im.detach())
+        # Pure imitation (DAgger, BC) has no value term to weigh against: w applies to the mixes only.
+        total = total + (im if algo.value is None else ce_weight * im)
+    terms["loss"] = float(total.detach())
+    terms["q_mean"] = float(q_sa.detach().mean())
+    return total, terms, errors

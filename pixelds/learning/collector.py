@@ -1,0 +1,91 @@
+"""Simulators for online collection: one env per worker process, stepped together.
+
+The learner picks actions for all envs in one network pass, then every worker simulates its step in
+parallel (the thesis ran 5 simulators). ``workers=0`` keeps a single env in this process (no IPC), which
+is what tests and tiny runs use.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+from typing import Any
+
+import numpy as np
+
+
+def _worker(conn, task: str, env_config: dict) -> None:
+    import pixelds
+
+    env = pixelds.make(task, **env_config)
+    try:
+        while True:
+            cmd, arg = conn.recv()
+            if cmd == "reset":
+                conn.send(env.reset(seed=arg))
+            elif cmd == "step":
+                conn.send(env.step(arg))
+            elif cmd == "close":
+                break
+    except (EOFError, KeyboardInterrupt):
+        pass
+    finally:
+        env.close()
+        conn.close()
+
+
+class EnvPool:
+    """``n`` environments; ``reset(i, seed)`` and ``step(actions)`` for a set of env indices."""
+
+    def __init__(self, task: str, env_config: dict, workers: int):
+        self.task, self.env_config = task, env_config
+        self.in_process = workers <= 0
+        self.n = max(1, workers)
+        if self.in_process:
+            import pixelds
+
+            self._env = pixelds.make(task, **env_config)
+            self._conns = []
+            self._procs = []
+        else:
+            ctx = mp.get_context("spawn")
+            self._conns, self._procs = [], []
+            for _ in range(self.n):
+                parent, child = ctx.Pipe()
+                p = ctx.Process(target=_worker, args=(child, task, env_config), daemon=True)
+                p.start()
+                child.close()
+                self._conns.append(parent)
+                self._procs.append(p)
+
+    def reset(self, indices: list[int], seeds: list[int]) -> list[tuple[dict, dict]]:
+        if self.in_process:
+            return [self._env.reset(seed=s) for s in seeds]
+        for i, s in zip(indices, seeds, strict=True):
+            self._conns[i].send(("reset", s))
+        return [self._conns[i].recv() for i in indices]
+
+    def step(self, indices: list[int], actions: np.ndarray) -> list[tuple[Any, ...]]:
+        if self.in_process:
+            return [self._env.step(a) for a in actions]
+        for i, a in zip(indices, actions, strict=True):
+            self._conns[i].send(("step", a))
+        return [self._conns[i].recv() for i in indices]
+
+    def close(self) -> None:
+        if self.in_process:
+            self._env.close()
+            return
+        for c in self._conns:
+            with contextlib.suppress(BrokenPipeError, OSError):
+                c.send(("close", None))
+        for p in self._procs:
+            p.join(timeout=5)
+            if p.is_alive():
+                p.terminate()
+
+    def __enter__(self) -> EnvPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

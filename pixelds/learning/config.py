@@ -1,0 +1,153 @@
+"""The training configuration (what a recipe file holds), as typed dataclasses.
+
+Loaded with :func:`pixelds.typed_config.from_dict`, so an unknown key or a wrong type anywhere is
+an error naming its key path. Defaults follow the thesis (4.3.1) where it gives a value: Adam lr 5e-6,
+gamma 0.5, batch 32 for DQN variants and 16 for the others, buffer 100k, eps 0.5 -> 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from pixelds.data.seeds import EVAL_SEED_START
+from pixelds.env.config import EnvConfig
+from pixelds.learning.networks import NetworkConfig
+from pixelds.typed_config import ConfigError
+
+
+@dataclass(frozen=True)
+class GenerateSection:
+    """How to make a dataset that does not exist yet (``pixelds generate`` options)."""
+
+    episodes: int = 50
+    seed_start: int = 0
+    workers: int = 2
+    keep_failures: bool = False
+
+
+@dataclass(frozen=True)
+class DatasetSection:
+    """One dataset to pre-fill the buffer from: a local folder or a Hub repo id."""
+
+    path: str = ""
+    generate: GenerateSection | None = None
+    max_episodes: int | None = None  # use at most this many (train split) episodes
+    permanent: bool = True  # expert transitions never evicted by online data
+
+
+@dataclass(frozen=True)
+class AlgoSection:
+    name: str = "adet_qstar"
+    lr: float = 5e-6
+    gamma: float = 0.5
+    batch_size: int | None = None  # None: 32 for DQN variants, 16 for the others (thesis)
+    target_update: int = 100  # updates between target-network syncs
+    ce_weight: float = 0.1  # ADET w: weight of the imitation term
+    temperature: float = 1.0  # ADET softmax temperature
+    margin: float = 0.1  # DQfD / SDQfD margin
+    expert_fraction: float | None = None  # share of expert transitions per batch (None: the algorithm's)
+    grad_clip: float = 10.0
+    weight_decay: float = 0.0
+
+
+@dataclass(frozen=True)
+class BufferSection:
+    capacity: int = 100_000
+    prioritized: bool = False
+
+
+@dataclass(frozen=True)
+class PretrainSection:
+    updates: int = 0  # offline updates on the pre-filled buffer before any online episode
+    algo: str | None = None  # None: the main algorithm; e.g. "bc" for behaviour-cloning pretraining
+    lr: float | None = None
+
+
+@dataclass(frozen=True)
+class OnlineSection:
+    episodes: int = 0
+    workers: int = 1  # simulator processes collecting in parallel (the thesis used 5)
+    updates_per_step: float = 1.0  # gradient updates per environment step
+    expert_access: bool = True  # live expert (actions, tau*) for guidance, labels and Q* targets
+    exploration: str = "auto"  # auto (the algorithm's), noise, guided or none
+    eps_start: float = 0.5
+    eps_end: float = 0.0
+    eps_episodes: int = 10_000
+    noise_c: float = 0.1  # Gaussian exploration noise N(0, (c * eps)^2) on the Q map
+    seed_start: int = 0  # first training-episode seed
+
+
+@dataclass(frozen=True)
+class EvalSection:
+    every: int = 0  # evaluate every this many online episodes (0: only at the end)
+    episodes: int = 20
+    final_episodes: int = 100
+    seed_start: int = EVAL_SEED_START
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    name: str = "run"
+    seed: int = 0
+    device: str = "cpu"
+    task: str = "block_stacking"
+    env: dict = field(default_factory=dict)  # EnvConfig options
+    network: dict = field(default_factory=lambda: {"arch": "unet"})  # NetworkConfig fields
+    algo: AlgoSection = field(default_factory=AlgoSection)
+    datasets: list[DatasetSection] = field(default_factory=list)
+    buffer: BufferSection = field(default_factory=BufferSection)
+    pretrain: PretrainSection = field(default_factory=PretrainSection)
+    online: OnlineSection = field(default_factory=OnlineSection)
+    eval: EvalSection = field(default_factory=EvalSection)
+    checkpoint_every: int = 100  # online episodes between checkpoints
+    save_buffer: bool = False  # include the replay buffer in checkpoints (exact resume; large)
+    seeds: list[int] = field(default_factory=list)  # for sweeps: repeat the run with these seeds
+
+    def __post_init__(self) -> None:
+        try:
+            env = EnvConfig.from_kwargs(**self.env)
+        except ValueError as exc:
+            raise ConfigError(f"env: {exc}") from None
+        try:
+            net = NetworkConfig.from_dict(
+                {
+                    "pixels": env.pixels,
+                    "num_rotations": env.num_rotations,
+                    "in_hand_size": env.in_hand_size,
+                    **self.network,
+                }
+            )
+        except ValueError as exc:
+            raise ConfigError(f"network: {exc}") from None
+        if (net.pixels, net.num_rotations, net.in_hand_size) != (
+            env.pixels,
+            env.num_rotations,
+            env.in_hand_size,
+        ):
+            raise ConfigError("network: pixels/num_rotations/in_hand_size must match env")
+        from pixelds.learning.algorithms import ALGORITHMS
+
+        for key, name in (("algo.name", self.algo.name), ("pretrain.algo", self.pretrain.algo)):
+            if name is not None and name not in ALGORITHMS:
+                raise ConfigError(f"{key}: unknown algorithm {name!r}; valid: {', '.join(ALGORITHMS)}")
+        if self.online.exploration not in ("auto", "noise", "guided", "none"):
+            raise ConfigError("online.exploration: must be auto, noise, guided or none")
+        if self.device not in ("cpu", "cuda", "auto") and not self.device.startswith("cuda:"):
+            raise ConfigError(f"device: expected cpu, cuda, cuda:N or auto, got {self.device!r}")
+        for i, ds in enumerate(self.datasets):
+            if not ds.path:
+                raise ConfigError(f"datasets[{i}].path: required")
+
+    def env_config(self) -> EnvConfig:
+        return EnvConfig.from_kwargs(**self.env)
+
+    def network_config(self) -> NetworkConfig:
+        env = self.env_config()
+        return NetworkConfig.from_dict(
+            {
+                "pixels": env.pixels,
+                "num_rotations": env.num_rotations,
+                "in_hand_size": env.in_hand_size,
+                **self.network,
+            }
+        )

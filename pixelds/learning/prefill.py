@@ -1,0 +1,189 @@
+"""Pre-fill a replay buffer from pixelds datasets (local folders or Hugging Face Hub repo ids).
+
+The dataset's own ``meta/pixelds.json`` says which task and heightmap it was made for; a dataset for
+another task, heightmap size, in-hand size or rotation count is refused with one clear line rather
+than silently mixed in. Frames are read with pyarrow column by column (a LeRobotDataset
+``__getitem__`` per frame would be ~100x slower for a buffer fill).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pixelds.errors import PixeldsError
+from pixelds.learning.buffer import ReplayBuffer
+
+COLUMNS = [
+    "episode_index",
+    "observation.depth",
+    "observation.in_hand",
+    "observation.state",
+    "action",
+    "action_expert",
+    "tau_star",
+    "next.reward",
+    "is_expert",
+    "is_last",
+    "is_terminal",
+    "episode_seed",
+]
+
+
+def resolve_dataset(source: str | Path) -> Path:
+    """A local dataset folder, or a Hub repo id downloaded (metadata and data only) to the HF cache."""
+    p = Path(source)
+    if p.is_dir():
+        return p
+    text = str(source)
+    if p.exists() or text.count("/") != 1 or text.startswith((".", "/")):
+        raise PixeldsError(f"dataset {text!r} is not a folder here and not a Hub repo id (user/name)")
+    from huggingface_hub import snapshot_download
+
+    return Path(snapshot_download(repo_id=text, repo_type="dataset", allow_patterns=["meta/*", "data/*"]))
+
+
+@dataclass
+class DatasetEpisodes:
+    """All episodes of one dataset as arrays (heights in metres)."""
+
+    root: Path
+    meta: dict
+    episode_index: np.ndarray  # (F,) per frame
+    depth: np.ndarray
+    in_hand: np.ndarray
+    holding: np.ndarray
+    action: np.ndarray
+    expert_action: np.ndarray
+    tau: np.ndarray
+    reward: np.ndarray
+    is_expert: np.ndarray
+    is_last: np.ndarray
+    is_terminal: np.ndarray
+    seed: np.ndarray
+
+    def episodes(self) -> list[tuple[int, int]]:
+        """(start, stop) frame ranges per episode, in order."""
+        ep = self.episode_index
+        cuts = np.flatnonzero(np.diff(ep)) + 1
+        starts = np.concatenate([[0], cuts])
+        stops = np.concatenate([cuts, [len(ep)]])
+        return list(zip(starts.tolist(), stops.tolist(), strict=True))
+
+
+def _grid(chunked, side: int) -> np.ndarray:
+    """A list<list<float>> (or datasets Array2D) column as a (N, side, side) float32 array, no Python loop."""
+    arr = chunked.combine_chunks()
+    if isinstance(arr, pa.ExtensionArray):
+        arr = arr.storage
+    flat = arr.flatten().flatten().to_numpy(zero_copy_only=False)
+    return flat.astype(np.float32, copy=False).reshape(-1, side, side)
+
+
+def load_dataset_episodes(root: Path) -> DatasetEpisodes:
+    meta_path = root / "meta/pixelds.json"
+    if not meta_path.is_file():
+        raise PixeldsError(f"{root} is not a pixelds dataset (no meta/pixelds.json)")
+    meta = json.loads(meta_path.read_text())
+    files = sorted((root / "data").glob("chunk-*/file-*.parquet"))
+    if not files:
+        raise PixeldsError(f"{root} has no data files")
+    tables = [pq.read_table(f, columns=COLUMNS) for f in files]
+    cols = {name: [t.column(name) for t in tables] for name in COLUMNS}
+
+    def arr(name, dtype=None):
+        parts = [np.asarray(c.combine_chunks().to_numpy(zero_copy_only=False)) for c in cols[name]]
+        out = np.concatenate(parts)
+        if out.dtype == object:
+            out = np.stack([np.asarray(x) for x in out])
+        return out.astype(dtype) if dtype else out
+
+    env = meta.get("env_config", {})
+
+    def grid(name):
+        side = env.get("pixels", 90) if name == "observation.depth" else env.get("in_hand_size", 24)
+        return np.concatenate([_grid(c, side) for c in cols[name]])
+
+    order = np.argsort(arr("episode_index"), kind="stable")
+    fields = {
+        "episode_index": arr("episode_index", np.int64),
+        "depth": grid("observation.depth"),
+        "in_hand": grid("observation.in_hand"),
+        "holding": arr("observation.state", np.float32).reshape(-1) > 0.5,
+        "action": arr("action", np.int64).reshape(-1, 3),
+        "expert_action": arr("action_expert", np.int64).reshape(-1, 3),
+        "tau": arr("tau_star", np.int64).reshape(-1),
+        "reward": arr("next.reward", np.float32).reshape(-1),
+        "is_expert": arr("is_expert").astype(bool).reshape(-1),
+        "is_last": arr("is_last").astype(bool).reshape(-1),
+        "is_terminal": arr("is_terminal").astype(bool).reshape(-1),
+        "seed": arr("episode_seed", np.int64).reshape(-1),
+    }
+    fields = {k: v[order] for k, v in fields.items()}
+    return DatasetEpisodes(root=root, meta=meta, **fields)
+
+
+def check_compatible(
+    meta: dict, task: str, pixels: int, in_hand_size: int, num_rotations: int, name: str
+) -> None:
+    gen = meta.get("generation", {})
+    env = meta.get("env_config", {})
+    problems = []
+    if gen.get("task") != task:
+        problems.append(f"task {gen.get('task')!r} (run: {task!r})")
+    for key, want in (("pixels", pixels), ("in_hand_size", in_hand_size), ("num_rotations", num_rotations)):
+        if env.get(key) != want:
+            problems.append(f"{key} {env.get(key)!r} (run: {want!r})")
+    if problems:
+        raise PixeldsError(f"dataset {name} was made for another setup: {', '.join(problems)}")
+
+
+def prefill(
+    buffer: ReplayBuffer,
+    sources: list[str | Path],
+    task: str,
+    num_rotations: int,
+    permanent: bool = False,
+    max_episodes: int | None = None,
+    split: str = "train",
+) -> dict:
+    """Add the ``split`` episodes of each dataset to ``buffer``; returns counts per source."""
+    report = {"episodes": 0, "transitions": 0, "sources": []}
+    for src in sources:
+        root = resolve_dataset(src)
+        data = load_dataset_episodes(root)
+        check_compatible(data.meta, task, buffer.pixels, buffer.in_hand_size, num_rotations, str(src))
+        wanted = set(data.meta["split"][f"{split}_episodes"]) if split in ("train", "valid") else None
+        n_ep = n_tr = 0
+        for e, (a, b) in enumerate(data.episodes()):
+            if wanted is not None and e not in wanted:
+                continue
+            if max_episodes is not None and report["episodes"] + n_ep >= max_episodes:
+                break
+            sl = slice(a, b)
+            t = b - a - 1  # the last frame is the state after the final action
+            buffer.add_episode(
+                depth=data.depth[sl],
+                in_hand=data.in_hand[sl],
+                holding=data.holding[sl],
+                action=data.action[a : b - 1],
+                expert_action=data.expert_action[sl],
+                reward=data.reward[a : b - 1],
+                tau=data.tau[sl],
+                terminal=bool(data.is_terminal[b - 1]),
+                is_expert=data.is_expert[a : b - 1],
+                permanent=permanent,
+            )
+            n_ep += 1
+            n_tr += t
+        report["episodes"] += n_ep
+        report["transitions"] += n_tr
+        report["sources"].append(
+            {"source": str(src), "root": str(root), "episodes": n_ep, "transitions": n_tr}
+        )
+    return report

@@ -1,0 +1,145 @@
+"""A run folder: the resolved config, ``metrics.csv``, checkpoints, and resuming after a kill.
+
+::
+
+    RUN/
+      config.yaml            the resolved training config; a resume must match it
+      metrics.csv            one row per online episode (and per logging interval of pretraining)
+      eval_info.json         final held-out evaluation
+      checkpoints/LATEST     name of the newest complete checkpoint
+      checkpoints/ckpt-<updates>-<episode>/
+        network/ target/     safetensors + config.json (pixelds.learning.networks format)
+        optim.pt             optimizer and RNG states
+        state.json           counters (phase, episode, env steps, updates, next seed)
+        buffer.npz           replay buffer (only with save_buffer: true)
+
+A checkpoint is written to a temporary folder and renamed, and LATEST is replaced atomically, so a
+kill leaves the previous checkpoint usable.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import shutil
+from pathlib import Path
+
+import yaml
+
+from pixelds.errors import PixeldsError
+from pixelds.typed_config import to_dict
+
+METRIC_FIELDS = [
+    "phase", "episode", "env_steps", "updates", "seed", "train_success", "return", "length", "eps",
+    "loss", "loss_td", "loss_qstar", "loss_ce", "loss_dqfd", "loss_sdqfd", "q_mean",
+    "eval_success", "eval_episodes", "wall_s",
+]  # fmt: skip
+KEEP_CHECKPOINTS = 2
+
+
+class RunDir:
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+
+    @property
+    def config_path(self) -> Path:
+        return self.root / "config.yaml"
+
+    @property
+    def metrics_path(self) -> Path:
+        return self.root / "metrics.csv"
+
+    @property
+    def checkpoints(self) -> Path:
+        return self.root / "checkpoints"
+
+    def prepare(self, config, resume: bool) -> None:
+        """Create the folder for ``config``, or check that it belongs to it when resuming."""
+        resolved = yaml.safe_dump(to_dict(config), sort_keys=False)
+        if self.config_path.is_file():
+            if not resume:
+                raise PixeldsError(f"run folder {self.root} already exists; pass --resume or choose another")
+            if yaml.safe_load(self.config_path.read_text()) != yaml.safe_load(resolved):
+                raise PixeldsError(f"run folder {self.root} belongs to another config; choose another folder")
+            return
+        if self.root.exists() and any(self.root.iterdir()):
+            raise PixeldsError(f"{self.root} is not empty and is not a pixelds run folder")
+        self.root.mkdir(parents=True, exist_ok=True)
+        _write_atomic(self.config_path, resolved)
+
+    # ------------------------------------------------------------------ metrics
+    def append_metrics(self, row: dict) -> None:
+        new = not self.metrics_path.exists()
+        with open(self.metrics_path, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=METRIC_FIELDS, extrasaction="ignore")
+            if new:
+                w.writeheader()
+            w.writerow({k: _fmt(row.get(k)) for k in METRIC_FIELDS})
+
+    def read_metrics(self) -> list[dict]:
+        if not self.metrics_path.exists():
+            return []
+        with open(self.metrics_path, newline="") as f:
+            return list(csv.DictReader(f))
+
+    def truncate_metrics(self, updates: int, episode: int) -> None:
+        """Drop rows logged after a checkpoint (they will be logged again by the resumed run)."""
+        rows = [
+            r for r in self.read_metrics() if int(r["updates"]) <= updates and int(r["episode"]) <= episode
+        ]
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=METRIC_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+        _write_atomic(self.metrics_path, buf.getvalue())
+
+    # ------------------------------------------------------------------ checkpoints
+    def latest_checkpoint(self) -> Path | None:
+        pointer = self.checkpoints / "LATEST"
+        if not pointer.is_file():
+            return None
+        path = self.checkpoints / pointer.read_text().strip()
+        return path if (path / "state.json").is_file() else None
+
+    def save_checkpoint(self, name: str, write) -> Path:
+        """``write(folder)`` fills a temporary folder that then becomes ``checkpoints/name``."""
+        self.checkpoints.mkdir(parents=True, exist_ok=True)
+        tmp = self.checkpoints / f".tmp-{name}"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir()
+        write(tmp)
+        final = self.checkpoints / name
+        shutil.rmtree(final, ignore_errors=True)
+        os.replace(tmp, final)
+        _write_atomic(self.checkpoints / "LATEST", name + "\n")
+        done = sorted(p for p in self.checkpoints.iterdir() if p.is_dir() and p.name.startswith("ckpt-"))
+        for old in done[:-KEEP_CHECKPOINTS]:
+            if old != final:
+                shutil.rmtree(old, ignore_errors=True)
+        for stale in self.checkpoints.glob(".tmp-*"):
+            shutil.rmtree(stale, ignore_errors=True)
+        return final
+
+    def write_json(self, name: str, obj) -> Path:
+        path = self.root / name
+        _write_atomic(path, json.dumps(obj, indent=2) + "\n")
+        return path
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)

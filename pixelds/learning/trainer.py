@@ -1,0 +1,455 @@
+"""One trainer loop for every algorithm: pre-fill, offline pretraining, online fine-tuning, evaluation.
+
+1. The replay buffer is pre-filled from the config's datasets (generated first when a dataset has a
+   ``generate`` section and does not exist yet); their expert transitions can be permanent.
+2. ``pretrain.updates`` offline updates (with ``pretrain.algo``, e.g. ``bc``, or the main algorithm).
+3. ``online.episodes`` episodes collected by ``online.workers`` simulators, ``updates_per_step``
+   gradient updates per environment step, target syncs, gradient clipping, eps annealed per episode.
+4. Held-out evaluation every ``eval.every`` episodes and at the end (``eval_info.json``).
+
+Checkpoints every ``checkpoint_every`` episodes (and after pretraining) make ``resume=True`` continue a
+killed run from its last checkpoint.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import re
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pixelds.data.seeds import EVAL_SEED_START
+from pixelds.errors import PixeldsError
+from pixelds.learning.algorithms import ALGORITHMS, Algorithm, TensorBatch, compute_loss
+from pixelds.learning.buffer import ReplayBuffer
+from pixelds.learning.collector import EnvPool
+from pixelds.learning.config import TrainConfig
+from pixelds.learning.evaluate import greedy_policy, run_episodes
+from pixelds.learning.networks import build_network, load_weights, save_network
+from pixelds.learning.policy import linear_schedule, select_actions
+from pixelds.learning.prefill import load_dataset_episodes, prefill, resolve_dataset
+from pixelds.learning.run_dir import RunDir
+
+
+@dataclass
+class TrainerState:
+    phase: str = "pretrain"  # pretrain -> online -> done
+    pretrain_updates: int = 0
+    episode: int = 0  # online episodes finished
+    env_steps: int = 0
+    updates: int = 0  # all gradient updates (pretrain + online)
+    wall_s: float = 0.0
+
+
+def _looks_like_repo_id(text: str) -> bool:
+    """``user/name`` with no local meaning: fetched from the Hugging Face Hub."""
+    return bool(re.fullmatch(r"[\w.-]+/[\w.-]+", text)) and not text.startswith(".")
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise PixeldsError(f"device {name!r} asked for, but no CUDA device is available here; use device=cpu")
+    return torch.device(name)
+
+
+def resolve_exploration(algo: Algorithm, cfg: TrainConfig) -> str:
+    mode = algo.exploration if cfg.online.exploration == "auto" else cfg.online.exploration
+    if cfg.online.episodes > 0 and not cfg.online.expert_access:
+        needs = algo.online_needs(mode)
+        if needs:
+            raise PixeldsError(
+                f"algorithm {algo.name} online needs a live expert ({'; '.join(needs)}), but "
+                "online.expert_access is false; enable it, or pick another algorithm"
+                + (" or online.exploration=noise" if mode == "guided" else "")
+            )
+    return mode
+
+
+def batch_size_for(algo: Algorithm, cfg: TrainConfig) -> int:
+    return cfg.algo.batch_size or (32 if algo.dqn_family else 16)
+
+
+class Trainer:
+    def __init__(self, cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True):
+        self.cfg = cfg
+        self.run = RunDir(run_dir)
+        self.resume = resume
+        self.progress = progress
+        self.device = resolve_device(cfg.device)
+        self.algo = ALGORITHMS[cfg.algo.name]
+        self.pre_algo = ALGORITHMS[cfg.pretrain.algo or cfg.algo.name]
+        self.exploration = resolve_exploration(self.algo, cfg)
+        self.env_cfg = cfg.env_config()
+        self.net_cfg = cfg.network_config()
+        self.state = TrainerState()
+        self.rng = np.random.default_rng(cfg.seed)
+        torch.manual_seed(cfg.seed)
+        self._loss_log: list[dict] = []
+        self._pending_row: dict = {}
+
+    # ------------------------------------------------------------------ setup
+    def _datasets(self) -> list[str]:
+        from pixelds.data.generate import generate
+        from pixelds.data.spec import GenerationSpec
+
+        out = []
+        for i, ds in enumerate(self.cfg.datasets):
+            local = Path(ds.path)
+            if (local / "meta/pixelds.json").is_file():
+                pass
+            elif ds.generate is not None:
+                g = ds.generate
+                spec = GenerationSpec(
+                    task=self.cfg.task,
+                    env=dict(self.cfg.env),
+                    seed_start=g.seed_start,
+                    keep_failures=g.keep_failures,
+                )
+                generate(
+                    spec,
+                    g.episodes,
+                    local,
+                    workers=g.workers,
+                    resume=local.exists(),
+                    progress=self.progress,
+                    command=f"(recipe {self.cfg.name}: datasets[{i}].generate)",
+                )
+            elif not (local.exists() or _looks_like_repo_id(ds.path)):
+                raise PixeldsError(
+                    f"datasets[{i}].path: {ds.path} does not exist and there is no datasets[{i}].generate "
+                    "section to make it"
+                )
+            out.append(ds.path)
+        return out
+
+    def _build(self):
+        net = build_network(self.net_cfg).to(self.device)
+        target = (
+            copy.deepcopy(net).eval()
+            if self.algo.uses_target_network or self.pre_algo.uses_target_network
+            else None
+        )
+        opt = torch.optim.Adam(net.parameters(), lr=self.cfg.algo.lr, weight_decay=self.cfg.algo.weight_decay)
+        return net, target, opt
+
+    def _build_buffer(self, sources: list[str]) -> tuple[ReplayBuffer, dict]:
+        cfg = self.cfg
+        permanent_needed = 0
+        roots = [resolve_dataset(s) for s in sources]
+        for ds, root in zip(cfg.datasets, roots, strict=True):
+            if ds.permanent:
+                data = load_dataset_episodes(root)
+                train = set(data.meta["split"]["train_episodes"])
+                eps = [(a, b) for e, (a, b) in enumerate(data.episodes()) if e in train][: ds.max_episodes]
+                permanent_needed += sum(b - a for a, b in eps)
+        capacity = max(cfg.buffer.capacity, permanent_needed + 1024)
+        buf = ReplayBuffer(
+            capacity,
+            self.env_cfg.pixels,
+            self.env_cfg.in_hand_size,
+            permanent=permanent_needed,
+            prioritized=cfg.buffer.prioritized,
+            seed=cfg.seed,
+        )
+        report = {"episodes": 0, "transitions": 0, "sources": []}
+        for ds, root in zip(cfg.datasets, roots, strict=True):
+            r = prefill(
+                buf,
+                [root],
+                cfg.task,
+                self.env_cfg.num_rotations,
+                permanent=ds.permanent,
+                max_episodes=ds.max_episodes,
+            )
+            report["episodes"] += r["episodes"]
+            report["transitions"] += r["transitions"]
+            report["sources"] += r["sources"]
+        return buf, report
+
+    # ------------------------------------------------------------------ updates
+    def _update(self, net, target, opt, buf: ReplayBuffer, algo: Algorithm) -> dict:
+        cfg = self.cfg.algo
+        frac = cfg.expert_fraction if cfg.expert_fraction is not None else algo.expert_fraction
+        batch = buf.sample(batch_size_for(algo, self.cfg), expert_fraction=frac)
+        tb = TensorBatch.from_numpy(batch, self.device)
+        loss, terms, errors = compute_loss(
+            algo, net, target, tb, cfg.gamma, cfg.ce_weight, cfg.temperature, cfg.margin
+        )
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if cfg.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+        opt.step()
+        buf.update_priorities(batch.index, errors.cpu().numpy())
+        self.state.updates += 1
+        if target is not None and self.state.updates % cfg.target_update == 0:
+            target.load_state_dict(net.state_dict())
+        return terms
+
+    def _drain_losses(self) -> dict:
+        if not self._loss_log:
+            return {}
+        keys = {k for d in self._loss_log for k in d}
+        out = {k: float(np.mean([d[k] for d in self._loss_log if k in d])) for k in keys}
+        self._loss_log.clear()
+        return out
+
+    # ------------------------------------------------------------------ checkpoints
+    def _checkpoint(self, net, target, opt, buf: ReplayBuffer) -> None:
+        s = self.state
+        name = f"ckpt-{s.updates:09d}-{s.episode:07d}"
+
+        def write(folder: Path) -> None:
+            save_network(net, folder / "network", extra={"task": self.cfg.task, "run": self.cfg.name})
+            if target is not None:
+                save_network(target, folder / "target")
+            torch.save(
+                {"optimizer": opt.state_dict(), "torch_rng": torch.get_rng_state()}, folder / "optim.pt"
+            )
+            (folder / "state.json").write_text(
+                json.dumps({"trainer": asdict(s), "numpy_rng": self.rng.bit_generator.state}, indent=2)
+            )
+            if self.cfg.save_buffer:
+                np.savez(folder / "buffer.npz", **buf.state_dict())
+
+        self.run.save_checkpoint(name, write)
+
+    def _restore(self, net, target, opt, buf: ReplayBuffer) -> bool:
+        ckpt = self.run.latest_checkpoint()
+        if ckpt is None:
+            return False
+        load_weights(net, ckpt / "network")
+        if target is not None and (ckpt / "target").exists():
+            load_weights(target, ckpt / "target")
+        blob = torch.load(ckpt / "optim.pt", weights_only=False)
+        opt.load_state_dict(blob["optimizer"])
+        torch.set_rng_state(blob["torch_rng"])
+        meta = json.loads((ckpt / "state.json").read_text())
+        self.state = TrainerState(**meta["trainer"])
+        self.rng.bit_generator.state = meta["numpy_rng"]
+        if (ckpt / "buffer.npz").is_file():
+            with np.load(ckpt / "buffer.npz") as z:
+                buf.load_state_dict({k: z[k] for k in z.files})
+        self.run.truncate_metrics(self.state.updates, self.state.episode)
+        return True
+
+    # ------------------------------------------------------------------ main loop
+    def train(self) -> dict:
+        cfg = self.cfg
+        self.run.prepare(cfg, self.resume)
+        t0 = time.perf_counter()
+        sources = self._datasets()
+        net, target, opt = self._build()
+        buf, prefill_report = self._build_buffer(sources)
+        resumed = self.resume and self._restore(net, target, opt, buf)
+        wall0 = self.state.wall_s - t0
+        if self.state.phase == "pretrain":
+            self._pretrain(net, target, opt, buf, wall0)
+            self.state.phase = "online"
+            self._checkpoint(net, target, opt, buf)
+        if self.state.phase == "online":
+            if cfg.online.episodes > self.state.episode:
+                self._online(net, target, opt, buf, wall0)
+            self.state.phase = "done"
+            self._checkpoint(net, target, opt, buf)
+        result = self._final_eval(net)
+        result.update(
+            prefill=prefill_report,
+            resumed=resumed,
+            state=asdict(self.state),
+            wall_s=time.perf_counter() + wall0,
+        )
+        self.run.write_json("eval_info.json", result)
+        return result
+
+    def _pretrain(self, net, target, opt, buf, wall0: float) -> None:
+        from tqdm import tqdm
+
+        cfg = self.cfg
+        total = cfg.pretrain.updates
+        if total <= 0:
+            return
+        if len(buf) == 0:
+            raise PixeldsError("pretrain.updates > 0 but the buffer is empty: list datasets to pre-fill from")
+        if cfg.pretrain.lr is not None:
+            for g in opt.param_groups:
+                g["lr"] = cfg.pretrain.lr
+        bar = tqdm(
+            total=total, initial=self.state.pretrain_updates, desc="pretrain", disable=not self.progress
+        )
+        log_every = max(1, min(100, total // 20))
+        net.train()
+        while self.state.pretrain_updates < total:
+            self._loss_log.append(self._update(net, target, opt, buf, self.pre_algo))
+            self.state.pretrain_updates += 1
+            bar.update(1)
+            if self.state.pretrain_updates % log_every == 0 or self.state.pretrain_updates == total:
+                losses = self._drain_losses()
+                bar.set_postfix(loss=f"{losses.get('loss', 0):.4f}", refresh=False)
+                self.run.append_metrics(
+                    {
+                        "phase": "pretrain",
+                        "episode": 0,
+                        "env_steps": 0,
+                        "updates": self.state.updates,
+                        **losses,
+                        "wall_s": time.perf_counter() + wall0,
+                    }
+                )
+        bar.close()
+        for g in opt.param_groups:
+            g["lr"] = cfg.algo.lr
+
+    def _online(self, net, target, opt, buf, wall0: float) -> None:
+        from tqdm import tqdm
+
+        cfg, on = self.cfg, self.cfg.online
+        if on.seed_start + on.episodes > EVAL_SEED_START:
+            raise PixeldsError("online.seed_start: training episodes would use evaluation seeds")
+        n_envs = max(1, on.workers)
+        pool = EnvPool(cfg.task, dict(cfg.env), on.workers)
+        bar = tqdm(
+            total=on.episodes, initial=self.state.episode, desc="online", unit="ep", disable=not self.progress
+        )
+        started = self.state.episode
+        episodes: dict[int, dict] = {}
+        pending_updates = 0.0
+        successes: list[bool] = []
+        try:
+            idle = list(range(n_envs))
+            while self.state.episode < on.episodes:
+                # Start new episodes on idle envs (seeded, so every training episode is reproducible).
+                starting = [i for i in idle if started < on.episodes]
+                if starting:
+                    seeds = [on.seed_start + started + k for k in range(len(starting))]
+                    started += len(starting)
+                    for i, seed, (obs, info) in zip(
+                        starting, seeds, pool.reset(starting, seeds), strict=True
+                    ):
+                        episodes[i] = {
+                            "seed": seed,
+                            "obs": [obs],
+                            "info": [info],
+                            "actions": [],
+                            "rewards": [],
+                            "expert": [],
+                        }
+                    idle = [i for i in idle if i not in starting]
+                active = sorted(episodes)
+                if not active:
+                    break
+                eps = linear_schedule(self.state.episode, on.eps_start, on.eps_end, on.eps_episodes)
+                obs = [episodes[i]["obs"][-1] for i in active]
+                experts = [
+                    episodes[i]["info"][-1]["expert_action"] if on.expert_access else None for i in active
+                ]
+                net.eval()
+                actions, took_expert = select_actions(
+                    net, obs, experts, self.exploration, eps, on.noise_c, self.rng, self.device
+                )
+                net.train()
+                results = pool.step(active, actions)
+                self.state.env_steps += len(active)
+                for i, a, e, (o, r, term, trunc, info) in zip(
+                    active, actions, took_expert, results, strict=True
+                ):
+                    ep = episodes[i]
+                    ep["obs"].append(o)
+                    ep["info"].append(info)
+                    ep["actions"].append(a)
+                    ep["rewards"].append(float(r))
+                    ep["expert"].append(bool(e))
+                    if term or trunc:
+                        self._finish_episode(buf, episodes.pop(i), bool(term), eps, successes, wall0)
+                        idle.append(i)
+                        bar.update(1)
+                        bar.set_postfix(
+                            success=f"{np.mean(successes[-50:]):.2f}", eps=f"{eps:.2f}", refresh=False
+                        )
+                        self._maybe_eval_and_checkpoint(net, target, opt, buf)
+                pending_updates += on.updates_per_step * len(active)
+                while pending_updates >= 1 and len(buf) > 0:
+                    self._loss_log.append(self._update(net, target, opt, buf, self.algo))
+                    pending_updates -= 1
+        finally:
+            pool.close()
+            bar.close()
+
+    def _finish_episode(
+        self, buf, ep: dict, terminal: bool, eps: float, successes: list, wall0: float
+    ) -> None:
+        on = self.cfg.online
+        infos = ep["info"]
+        known = on.expert_access
+        buf.add_episode(
+            depth=np.stack([o["depth"] for o in ep["obs"]]),
+            in_hand=np.stack([o["in_hand"] for o in ep["obs"]]),
+            holding=np.array([o["holding"] for o in ep["obs"]], dtype=bool),
+            action=np.stack(ep["actions"]),
+            expert_action=np.stack([i["expert_action"] if known else np.full(3, -1) for i in infos]),
+            reward=np.array(ep["rewards"], dtype=np.float32),
+            tau=np.array([i["tau_star"] if known else -1 for i in infos]),
+            terminal=terminal,
+            is_expert=np.array(ep["expert"], dtype=bool),
+        )
+        success = bool(infos[-1]["success"])
+        successes.append(success)
+        self.state.episode += 1
+        row = {
+            "phase": "online",
+            "episode": self.state.episode,
+            "env_steps": self.state.env_steps,
+            "updates": self.state.updates,
+            "seed": ep["seed"],
+            "train_success": int(success),
+            "return": sum(ep["rewards"]),
+            "length": len(ep["actions"]),
+            "eps": eps,
+            **self._drain_losses(),
+            "wall_s": time.perf_counter() + wall0,
+        }
+        self._pending_row = row
+
+    def _maybe_eval_and_checkpoint(self, net, target, opt, buf) -> None:
+        cfg, s = self.cfg, self.state
+        row = self._pending_row
+        if cfg.eval.every > 0 and s.episode % cfg.eval.every == 0:
+            summary = self.evaluate(net, cfg.eval.episodes)
+            row.update(eval_success=summary["pc_success"] / 100.0, eval_episodes=summary["n_episodes"])
+        self.run.append_metrics(row)
+        if cfg.checkpoint_every > 0 and s.episode % cfg.checkpoint_every == 0:
+            s.wall_s = row["wall_s"]
+            self._checkpoint(net, target, opt, buf)
+
+    # ------------------------------------------------------------------ evaluation
+    def evaluate(self, net, episodes: int) -> dict:
+        import pixelds
+
+        env = pixelds.make(self.cfg.task, **self.cfg.env)
+        net.eval()
+        try:
+            seeds = list(range(self.cfg.eval.seed_start, self.cfg.eval.seed_start + episodes))
+            return run_episodes(env, greedy_policy(net, self.device), seeds, gamma=self.cfg.algo.gamma)
+        finally:
+            net.train()
+            env.close()
+
+    def _final_eval(self, net) -> dict:
+        n = self.cfg.eval.final_episodes
+        if n <= 0:
+            return {"n_episodes": 0}
+        summary = self.evaluate(net, n)
+        summary["task"] = self.cfg.task
+        summary["checkpoint"] = str(self.run.latest_checkpoint())
+        return summary
+
+
+def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict:
+    return Trainer(cfg, run_dir, resume=resume, progress=progress).train()
