@@ -17,6 +17,8 @@ COMMANDS = {
     "export-hdf5": "Export a dataset to HDF5 in the robomimic layout.",
     "card": "Render the dataset card (README.md + preview.png) into a dataset folder.",
     "push": "Publish a dataset with its card to the Hugging Face Hub.",
+    "train": "Train from a recipe: pre-fill, pretrain offline, fine-tune online, evaluate.",
+    "eval": "Evaluate a trained network on held-out seeds (or offline against a dataset).",
 }
 
 

@@ -23,6 +23,7 @@ import pyarrow.parquet as pq
 from pixelds.data.layout import read_json
 
 FRAMES_PER_FILE = 20_000  # about 14 MB of compressed 90 x 90 heightmaps per data file
+ROW_GROUP = 1024
 EPISODES_FILE = "meta/episodes/chunk-000/file-000.parquet"
 
 
@@ -60,6 +61,12 @@ def _take_episodes(table: pa.Table, episodes: list[int]) -> pa.Table:
         parts.append(order[lo:hi])
     idx = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
     return table.take(pa.array(idx))
+
+
+def _write_rows(writer: pq.ParquetWriter, table: pa.Table, start: int, stop: int) -> None:
+    """Rows [start, stop) in row groups of ROW_GROUP rows (one per episode would make every read slow)."""
+    for a in range(start, stop, ROW_GROUP):
+        writer.write_table(table.slice(a, min(ROW_GROUP, stop - a)))
 
 
 def _replace(table: pa.Table, name: str, values: np.ndarray) -> pa.Table:
@@ -129,16 +136,20 @@ def merge(sources: list[Source], out_root: Path) -> tuple[int, int]:
         starts = total_frames + np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
         file_of_ep = np.empty(len(lengths), dtype=np.int64)
         offset = 0
+        segment_start = 0  # first row of this source not yet written
         for i, n in enumerate(lengths):
             if writer is not None and frames_in_file + n > FRAMES_PER_FILE:
+                _write_rows(writer, data, segment_start, offset)
+                segment_start = offset
                 writer.close()
                 writer, file_index, frames_in_file = None, file_index + 1, 0
             if writer is None:
                 writer = open_writer(data.schema)
-            writer.write_table(data.slice(offset, n))
             file_of_ep[i] = file_index
             frames_in_file += int(n)
             offset += int(n)
+        if writer is not None:
+            _write_rows(writer, data, segment_start, offset)
         n_eps = len(lengths)
         eps = _replace(
             eps, "episode_index", np.arange(total_episodes, total_episodes + n_eps, dtype=np.int64)

@@ -207,7 +207,11 @@ class Trainer:
         name = f"ckpt-{s.updates:09d}-{s.episode:07d}"
 
         def write(folder: Path) -> None:
-            save_network(net, folder / "network", extra={"task": self.cfg.task, "run": self.cfg.name})
+            save_network(
+                net,
+                folder / "network",
+                extra={"task": self.cfg.task, "env": dict(self.cfg.env), "run": self.cfg.name},
+            )
             if target is not None:
                 save_network(target, folder / "target")
             torch.save(

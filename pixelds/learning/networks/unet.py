@@ -1,10 +1,11 @@
 """Fast variant: an action-factored U-Net that outputs all R rotations at once.
 
 In the spirit of the authors' later work (one network pass over the *unrotated* heightmap whose output
-channels are the rotations), instead of the thesis's R passes over rotated inputs. At 90 pixels a pass
-costs ~1% of the thesis FCN (d) with all 8 rotations, which is what makes CPU runs and large sweeps
-practical. Trade-off: it is not rotation-equivariant by construction; it has to learn that a block at 45
-degrees wants the 45-degree channel.
+channels are the rotations), instead of the thesis's R passes over rotated inputs. At 90 pixels and R = 8
+a state costs 0.8 GFLOP against 16.8 for the thesis FCN (d), and on a 2-core CPU about 1/10 of its greedy
+time and 1/15 of its update time: what makes CPU runs and large sweeps practical. Trade-off: it is not
+rotation-equivariant by construction; it has to learn that a block at 45 degrees wants the 45-degree
+channel.
 
 Layout (c = ``unet_channels``, D = ``unet_depth``; the input is zero-padded to a multiple of 2^D):
   encoder   level 0: two 3x3 convs 1 -> c; level l = 1..D: 2x2 max pool, two 3x3 convs -> c * 2^l

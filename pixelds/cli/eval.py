@@ -1,0 +1,112 @@
+"""Evaluate a trained network: the greedy policy on held-out seeds (never dataset or training seeds),
+with the expert and a random policy on the same seeds for reference; or, with --dataset, offline
+agreement with a dataset's expert on its held-out split. Writes eval_info.json."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from pixelds.data.seeds import EVAL_SEED_START
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("checkpoint", help="a run folder, a checkpoint folder, or a network folder (config.json)")
+    p.add_argument("--task", default=None, help="task (default: the one the network was trained on)")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument(
+        "--seed-start", type=int, default=EVAL_SEED_START, help="first held-out seed (default: %(default)s)"
+    )
+    p.add_argument("--video", default=None, help="write the first episodes to a .gif or .mp4")
+    p.add_argument(
+        "--dataset", default=None, help="offline: evaluate against this dataset instead of the simulator"
+    )
+    p.add_argument(
+        "--split", default="valid", choices=["train", "valid"], help="offline split (default: valid)"
+    )
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--gamma", type=float, default=0.5)
+    p.add_argument("--no-reference", action="store_true", help="skip the expert and random reference runs")
+    p.add_argument("--config", nargs="*", default=None, metavar="KEY=VALUE", help="environment options")
+    p.add_argument(
+        "--out", default="eval_info.json", help="where to write the results (default: %(default)s)"
+    )
+
+
+def find_network(path: Path) -> Path:
+    """The network folder inside a run, a checkpoint, or the folder itself."""
+    from pixelds.learning.run_dir import RunDir
+
+    if (path / "config.json").is_file() and (path / "model.safetensors").is_file():
+        return path
+    if (path / "network/config.json").is_file():
+        return path / "network"
+    latest = RunDir(path).latest_checkpoint()
+    if latest is not None:
+        return latest / "network"
+    raise ValueError(f"{path}: no network checkpoint here (expected config.json + model.safetensors)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import pixelds
+    from pixelds.data.seeds import check_eval_seed_start
+    from pixelds.env.config import parse_overrides
+    from pixelds.learning.evaluate import (
+        evaluate_offline,
+        expert_policy,
+        greedy_policy,
+        random_policy_factory,
+        run_episodes,
+    )
+    from pixelds.learning.networks import load_network
+    from pixelds.learning.trainer import resolve_device
+
+    if args.episodes <= 0:
+        raise ValueError("--episodes must be positive")
+    device = resolve_device(args.device)
+    folder = find_network(Path(args.checkpoint))
+    meta = json.loads((folder / "config.json").read_text())
+    extra = meta.get("extra", {})
+    net = load_network(folder).to(device).eval()
+    out: dict = {"checkpoint": str(folder), "arch": net.config.arch}
+    if args.dataset:
+        res = evaluate_offline(net, Path(args.dataset), args.split, device, args.gamma)
+        out.update(offline=res)
+        print(
+            f"offline {args.split}: {res['n_frames']} frames, top-1 agreement {res['top1_agreement']:.1%}, "
+            f"within one pixel/rotation {res['within_one_pixel_and_rotation']:.1%}, "
+            f"|Q - gamma^tau*| {res['q_expert_mae']:.4f}"
+        )
+    else:
+        task = args.task or extra.get("task")
+        if not task:
+            raise ValueError("--task is needed: the checkpoint does not say which task it was trained on")
+        check_eval_seed_start(args.seed_start, args.episodes)
+        env_cfg = dict(extra.get("env", {})) if args.config is None else parse_overrides(args.config)
+        cfg = net.config
+        env_cfg.update(pixels=cfg.pixels, num_rotations=cfg.num_rotations, in_hand_size=cfg.in_hand_size)
+        env = pixelds.make(task, **env_cfg)
+        seeds = list(range(args.seed_start, args.seed_start + args.episodes))
+        policies = {"policy": greedy_policy(net, device)}
+        if not args.no_reference:
+            policies.update(expert=expert_policy, random=random_policy_factory(0))
+        print(f"{task}: {args.episodes} held-out episodes, seeds {seeds[0]}..{seeds[-1]}")
+        for name, pol in policies.items():
+            video = args.video if name == "policy" else None
+            res = run_episodes(env, pol, seeds, gamma=args.gamma, video=video)
+            out[name] = res
+            print(
+                f"  {name:7s} success {res['pc_success']:5.1f}%  mean steps {res['mean_steps']:.2f}  "
+                f"discounted return {res['avg_discounted_return']:.3f}"
+            )
+        env.close()
+        out.update(
+            task=task,
+            env=env_cfg,
+            seed_start=args.seed_start,
+            **{k: out["policy"][k] for k in ("pc_success", "avg_sum_reward", "n_episodes")},
+        )
+    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
+    print(f"wrote {args.out}")
+    return 0

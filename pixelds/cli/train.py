@@ -1,0 +1,41 @@
+"""Train from a recipe: pre-fill from datasets (generating them if needed), pretrain offline, fine-tune
+online, evaluate on held-out seeds. Dotted overrides change any recipe key, e.g.
+
+    pixelds train recipes/quickstart.yaml algo.lr=1e-4 online.episodes=500
+
+The resolved recipe is saved as RUN/config.yaml; after a kill, rerun the same command with --resume."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("recipe", help="YAML recipe (see recipes/)")
+    p.add_argument("overrides", nargs="*", metavar="KEY.PATH=VALUE", help="recipe overrides")
+    p.add_argument("--out", default=None, help="run folder (default: runs/NAME)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def load_recipe(path: str, overrides: list[str]):
+    from pixelds.learning.config import TrainConfig
+    from pixelds.typed_config import apply_overrides, from_dict, load_yaml
+
+    return from_dict(TrainConfig, apply_overrides(load_yaml(path), overrides))
+
+
+def run(args: argparse.Namespace) -> int:
+    from pixelds.learning.trainer import train
+
+    cfg = load_recipe(args.recipe, args.overrides)
+    out = Path(args.out or Path("runs") / cfg.name)
+    result = train(cfg, out, resume=args.resume, progress=not args.quiet)
+    print(
+        f"{out}: {cfg.task} {cfg.algo.name}: held-out success {result.get('pc_success', 0):.1f}% "
+        f"over {result.get('n_episodes', 0)} episodes (seeds from {cfg.eval.seed_start}); "
+        f"{result['state']['episode']} online episodes, {result['state']['updates']} updates, "
+        f"{result['wall_s'] / 60:.1f} min"
+    )
+    return 0
