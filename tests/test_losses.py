@@ -22,7 +22,9 @@ def test_td_target_and_loss():
     done = torch.tensor([False, True])
     nxt = torch.tensor([0.8, 5.0])
     assert torch.allclose(losses.td_target(r, done, nxt, 0.5), torch.tensor([0.4, 1.0]))
-    assert torch.allclose(losses.td_loss(torch.tensor([0.4, 3.0]), r, done, nxt, 0.5), torch.tensor([0.0, 1.5]))
+    assert torch.allclose(
+        losses.td_loss(torch.tensor([0.4, 3.0]), r, done, nxt, 0.5), torch.tensor([0.0, 1.5])
+    )
 
 
 def test_qstar_target():
@@ -109,7 +111,9 @@ def test_algorithms_compose_their_terms():
     qstar = losses.qstar_loss(q_sa, b.tau_next, 0.5).mean()
     td = losses.td_loss(q_sa, b.reward, b.done, target.greedy(None, None, None)[1], 0.5).mean()
 
-    total, terms, _ = compute_loss(ALGORITHMS["adet_qstar"], net, target, b, 0.5, ce_weight=0.3, temperature=2.0)
+    total, terms, _ = compute_loss(
+        ALGORITHMS["adet_qstar"], net, target, b, 0.5, ce_weight=0.3, temperature=2.0
+    )
     # ADET's imitation term uses expert samples only (the second one).
     assert total.item() == pytest.approx((qstar + 0.3 * ce[1]).item(), abs=1e-6)
     total, _, _ = compute_loss(ALGORITHMS["adet"], net, target, b, 0.5, ce_weight=0.3, temperature=2.0)
@@ -128,5 +132,7 @@ def test_algorithms_compose_their_terms():
 
 
 def test_every_algorithm_of_the_thesis_table_is_named():
-    assert {"dqn", "dqn_qstar", "dqn_guided", "dqn_qstar_guided", "dagger", "adet", "adet_qstar"} <= set(ALGORITHMS)
+    assert {"dqn", "dqn_qstar", "dqn_guided", "dqn_qstar_guided", "dagger", "adet", "adet_qstar"} <= set(
+        ALGORITHMS
+    )
     assert {"sdqfd", "bc"} <= set(ALGORITHMS)

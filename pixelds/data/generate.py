@@ -53,6 +53,10 @@ def _init_worker(spec_dict: dict) -> None:
     global _WORKER_ENV
     import pixelds
 
+    # Simulators yield the CPU to the single writer, so episodes never pile up waiting to be stored:
+    # on a machine with as many workers as cores, the writer keeps up and the workers use the rest.
+    os.nice(5)
+
     spec = GenerationSpec.from_dict(spec_dict)
     _WORKER_ENV = pixelds.make(spec.task, **spec.env)
 

@@ -1,16 +1,18 @@
-"""Writing episodes with lerobot's own ``LeRobotDataset`` API, without its two measured hot spots.
+"""Writing episodes with lerobot's own ``LeRobotDataset`` API, without its measured hot spots.
 
-lerobot 0.4.4's ``save_episode`` spends most of its time, for our features, in three places (measured
-on this project's 2-core machine, 7-frame episodes): per-element statistics of a 90 x 90 array go
-through a 5000-bin histogram per element (19 ms per episode); ``stats.json``, which then holds ten
-90 x 90 arrays, is re-encoded with the pure-Python JSON encoder after every episode (about 170 ms);
-``datasets.Dataset.from_dict`` fingerprints each episode's table by pickling all of it (30 ms), only to
-name a cache entry that is never used; and ``embed_images`` runs a ``datasets.map`` over every episode
-although the dataset has no image features (9 ms). :func:`fast_save` swaps these, for the duration of
-one write only, for equivalents: vectorised statistics with the same keys and shapes (exact quantiles
-instead of histogram estimates), ``stats.json`` written once when the dataset is finalized, a random
-fingerprint (what ``datasets`` itself uses when caching is off), and no ``embed_images`` without images.
-Everything else, the files and their metadata included, is lerobot's own code.
+For our heightmaps lerobot 0.4.4 would compute, store and re-encode *per-pixel* statistics: ten 90 x 90
+arrays per episode in ``meta/episodes`` (650 KB of floats per episode, far more than the episode's own
+data), again in ``stats.json`` after every episode (170 ms of pure-Python JSON encoding), each through a
+5000-bin histogram per pixel (19 ms). pixelds summarises heightmaps and in-hand crops the way lerobot
+summarises images: over all pixels, as statistics of shape (1, 1) that broadcast over the array, with
+the same keys (min, max, mean, std, count, q01 ... q99; exact quantiles). Two more costs do no work
+for us: ``datasets.Dataset.from_dict`` fingerprints each episode's table by pickling all of it (30 ms)
+to name a cache entry that is never used, and ``embed_images`` runs a ``datasets.map`` per episode
+although there are no image features (9 ms).
+
+:func:`fast_save` swaps these in for the duration of one write only: the pixel-pooled statistics, a
+random fingerprint (what ``datasets`` itself uses when caching is off), and no ``embed_images`` without
+images. Everything else, the files and their layout included, is lerobot's own code.
 """
 
 from __future__ import annotations
@@ -27,18 +29,23 @@ BIG_ARRAY = 64  # elements per frame above which statistics take the vectorised 
 
 
 def array_stats(data: np.ndarray, quantiles: list[float]) -> dict[str, np.ndarray]:
-    """Per-element statistics over axis 0, keyed like lerobot's ``get_feature_stats``."""
+    """Statistics of an (N, *shape) array pooled over frames and elements, keyed like lerobot's.
+
+    Each statistic has shape (1,) * len(shape), so it broadcasts over the feature like lerobot's
+    per-channel image statistics; ``count`` is the number of frames, as lerobot counts them.
+    """
     x = np.asarray(data, dtype=np.float64)
+    keep = (1,) * (x.ndim - 1)
+    flat = x.reshape(-1)
     out = {
-        "min": x.min(axis=0),
-        "max": x.max(axis=0),
-        "mean": x.mean(axis=0),
-        "std": x.std(axis=0),
+        "min": np.full(keep, flat.min()),
+        "max": np.full(keep, flat.max()),
+        "mean": np.full(keep, flat.mean()),
+        "std": np.full(keep, flat.std()),
         "count": np.array([x.shape[0]]),
     }
-    qs = np.quantile(x, quantiles, axis=0)
-    for q, v in zip(quantiles, qs, strict=True):
-        out[f"q{int(q * 100):02d}"] = v
+    for q, v in zip(quantiles, np.quantile(flat, quantiles), strict=True):
+        out[f"q{int(q * 100):02d}"] = np.full(keep, v)
     return out
 
 
@@ -49,12 +56,7 @@ def fast_save() -> Iterator[None]:
     from datasets.fingerprint import generate_random_fingerprint
     from lerobot.datasets import compute_stats
 
-    original_stats, original_embed, original_write_stats = (
-        lds.compute_episode_stats,
-        lds.embed_images,
-        lds.write_stats,
-    )
-    pending: dict = {}
+    original_stats, original_embed = lds.compute_episode_stats, lds.embed_images
 
     def episode_stats(episode_data, features, quantile_list=None):
         quantiles = quantile_list or compute_stats.DEFAULT_QUANTILES
@@ -77,23 +79,14 @@ def fast_save() -> Iterator[None]:
         has_images = any(getattr(f, "_type", "") == "Image" for f in dataset.features.values())
         return original_embed(dataset) if has_images else dataset
 
-    def defer_stats(stats, root):
-        pending["args"] = (stats, root)
-
     original_fingerprint = arrow_dataset.generate_fingerprint
-    lds.compute_episode_stats, lds.embed_images, lds.write_stats = episode_stats, embed, defer_stats
+    lds.compute_episode_stats, lds.embed_images = episode_stats, embed
     arrow_dataset.generate_fingerprint = lambda dataset: generate_random_fingerprint()
     try:
         yield
     finally:
         arrow_dataset.generate_fingerprint = original_fingerprint
-        lds.compute_episode_stats, lds.embed_images, lds.write_stats = (
-            original_stats,
-            original_embed,
-            original_write_stats,
-        )
-        if "args" in pending:
-            original_write_stats(*pending["args"])
+        lds.compute_episode_stats, lds.embed_images = original_stats, original_embed
 
 
 def write_episodes(

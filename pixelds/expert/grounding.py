@@ -207,11 +207,11 @@ class Grounder:
             return [(spot, math.atan2(d[1], d[0]), 0.0)]
         r = SHAPES[Kind.CUBE].footprint_radius()
         out = []
-        for k in range(8):
-            heading = anchor.yaw + k * math.pi / 4
+        for k in range(16):
+            heading = anchor.yaw + k * math.pi / 8
             u = np.array([math.cos(heading), math.sin(heading)])
             spot = anchor.position[:2] + PAIR_SPACING * u
-            if not self.ws.contains(spot[0], spot[1], margin=0.045):
+            if not self.ws.contains(spot[0], spot[1], margin=0.032):
                 continue
             # The pair and whatever will span it cover the strip from the anchor's far side to the
             # new cube's far side: keep all of it clear of the other objects' keep-out zones.

@@ -1,0 +1,162 @@
+"""Trainer: pretrain from a generated dataset and beat a random policy; resume after SIGKILL; bad
+configs refused with one clear line."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pixelds.errors import PixeldsError
+from pixelds.learning.config import TrainConfig
+from pixelds.learning.trainer import Trainer, train
+from pixelds.typed_config import from_dict
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    from pixelds.data.generate import generate
+    from pixelds.data.spec import GenerationSpec
+
+    root = tmp_path_factory.mktemp("train") / "bs3"
+    generate(GenerationSpec(task="block_stacking", env={"num_cubes": 3}), 24, root, workers=2, progress=False)
+    return root
+
+
+def _cfg(dataset: Path, **over) -> dict:
+    cfg = {
+        "name": "test",
+        "task": "block_stacking",
+        "env": {"num_cubes": 3},
+        "network": {"arch": "unet", "unet_channels": 16},
+        "algo": {"name": "bc", "lr": 1e-3, "batch_size": 16},
+        "datasets": [{"path": str(dataset)}],
+        "pretrain": {"updates": 150},
+        "eval": {"final_episodes": 20},
+    }
+    for key, value in over.items():
+        node = cfg
+        *parents, last = key.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[last] = value
+    return cfg
+
+
+def test_pretraining_on_expert_episodes_beats_a_random_policy(dataset, tmp_path):
+    import pixelds
+    from pixelds.learning.evaluate import random_policy_factory, run_episodes
+
+    result = train(from_dict(TrainConfig, _cfg(dataset)), tmp_path / "run", progress=False)
+    env = pixelds.make("block_stacking", num_cubes=3)
+    seeds = [ep["seed"] for ep in result["episodes"]]
+    random = run_episodes(env, random_policy_factory(0), seeds)
+    print(f"held-out success: bc {result['pc_success']:.0f}% vs random {random['pc_success']:.0f}%")
+    assert result["n_episodes"] == 20 and min(seeds) >= 1_000_000_000
+    assert result["pc_success"] >= random["pc_success"] + 40
+    rows = (tmp_path / "run/metrics.csv").read_text().splitlines()
+    assert rows[0].startswith("phase,episode,env_steps,updates") and len(rows) > 5
+    assert (tmp_path / "run/eval_info.json").is_file()
+
+
+def test_online_finetuning_logs_every_episode_and_checkpoints(dataset, tmp_path):
+    cfg = _cfg(dataset, **{"algo.name": "adet_qstar", "pretrain.updates": 20, "online.episodes": 4,
+                           "online.workers": 0, "eval.every": 2, "eval.episodes": 2, "eval.final_episodes": 2,
+                           "checkpoint_every": 2})  # fmt: skip
+    result = train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
+    assert result["state"]["episode"] == 4 and result["state"]["env_steps"] >= 4
+    import csv
+
+    rows = [r for r in csv.DictReader(open(tmp_path / "run/metrics.csv")) if r["phase"] == "online"]
+    assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4]
+    assert rows[1]["eval_success"] != "" and rows[0]["eval_success"] == ""
+    assert rows[0]["loss_qstar"] != "" and float(rows[0]["eps"]) == 0.5
+    ckpts = sorted(p.name for p in (tmp_path / "run/checkpoints").iterdir() if p.name.startswith("ckpt-"))
+    assert len(ckpts) == 2  # the last two are kept
+
+
+def test_resume_after_sigkill_continues_from_the_last_checkpoint(dataset, tmp_path):
+    recipe = tmp_path / "recipe.yaml"
+    cfg = _cfg(dataset, **{"algo.name": "dqn_qstar_guided", "pretrain.updates": 10, "online.episodes": 8,
+                           "online.workers": 0, "eval.final_episodes": 2, "checkpoint_every": 2})  # fmt: skip
+    recipe.write_text(yaml.safe_dump(cfg))
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "pixelds.cli.main", "train", str(recipe), "--out", str(run), "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    try:
+        while time.time() < deadline:
+            latest = run / "checkpoints/LATEST"
+            if latest.is_file() and latest.read_text().strip().endswith("0000004"):
+                break
+            time.sleep(0.2)
+        else:
+            pytest.fail("no checkpoint after 4 episodes")
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    before = (run / "checkpoints/LATEST").read_text().strip()
+    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    import csv
+
+    rows = [r for r in csv.DictReader(open(run / "metrics.csv")) if r["phase"] == "online"]
+    assert [int(x["episode"]) for x in rows] == list(range(1, 9)), before
+    import json
+
+    info = json.loads((run / "eval_info.json").read_text())
+    assert info["resumed"] is True and info["state"]["episode"] == 8
+
+
+def test_bad_configs_are_refused_with_the_key_named(dataset, tmp_path):
+    with pytest.raises(PixeldsError, match="online.expert_access is false"):
+        Trainer(
+            from_dict(
+                TrainConfig,
+                _cfg(dataset, **{"algo.name": "dagger", "online.episodes": 5, "online.expert_access": False}),
+            ),
+            tmp_path / "a",
+        )
+    with pytest.raises(PixeldsError, match="tau\\* of the visited states"):
+        Trainer(
+            from_dict(
+                TrainConfig,
+                _cfg(
+                    dataset, **{"algo.name": "dqn_qstar", "online.episodes": 5, "online.expert_access": False}
+                ),
+            ),
+            tmp_path / "b",
+        )
+    # ADET without a live expert works from the pre-filled demonstrations if exploration is noise.
+    Trainer(from_dict(TrainConfig, _cfg(dataset, **{"algo.name": "adet", "online.episodes": 5,
+                                                    "online.expert_access": False, "online.exploration": "noise"})),
+            tmp_path / "c")  # fmt: skip
+    import torch
+
+    if not torch.cuda.is_available():
+        with pytest.raises(PixeldsError, match="no CUDA device"):
+            Trainer(from_dict(TrainConfig, _cfg(dataset, device="cuda")), tmp_path / "d")
+    with pytest.raises(PixeldsError, match="another setup"):
+        train(
+            from_dict(TrainConfig, _cfg(dataset, task="house_building_1", env={})),
+            tmp_path / "e",
+            progress=False,
+        )
+    with pytest.raises(PixeldsError, match="no datasets\\[0\\].generate|does not exist"):
+        train(from_dict(TrainConfig, _cfg(Path("/no/such/ds"))), tmp_path / "f", progress=False)
+
+
+def test_run_folder_of_another_config_is_refused(dataset, tmp_path):
+    cfg = _cfg(dataset, **{"pretrain.updates": 2, "eval.final_episodes": 0})
+    train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
+    with pytest.raises(PixeldsError, match="already exists"):
+        train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
+    other = _cfg(dataset, **{"pretrain.updates": 3, "eval.final_episodes": 0})
+    with pytest.raises(PixeldsError, match="belongs to another config"):
+        train(from_dict(TrainConfig, other), tmp_path / "run", resume=True, progress=False)
