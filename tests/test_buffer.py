@@ -38,7 +38,7 @@ def test_next_state_is_the_next_slot_not_a_copy():
     assert len(buf) == 3  # 3 transitions; the 4th state is stored but is not a transition
     b = buf.sample(64)
     for k in range(64):
-        t = int(np.flatnonzero((np.abs(ep["depth"][:-1] - b.depth[k]).max(axis=(1, 2)) < 1e-6))[0])
+        t = int(np.flatnonzero(np.abs(ep["depth"][:-1] - b.depth[k]).max(axis=(1, 2)) < 1e-6)[0])
         assert np.allclose(b.next_depth[k], ep["depth"][t + 1], atol=1e-4)
         assert b.tau_next[k] == ep["tau"][t + 1]
         assert np.array_equal(b.action[k], ep["action"][t])
