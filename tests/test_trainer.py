@@ -73,7 +73,7 @@ def test_online_finetuning_logs_every_episode_and_checkpoints(dataset, tmp_path)
     assert result["state"]["episode"] == 4 and result["state"]["env_steps"] >= 4
     import csv
 
-    rows = [r for r in csv.DictReader(open(tmp_path / "run/metrics.csv")) if r["phase"] == "online"]
+    rows = [r for r in csv.DictReader((tmp_path / "run/metrics.csv").open()) if r["phase"] == "online"]
     assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4]
     assert rows[1]["eval_success"] != "" and rows[0]["eval_success"] == ""
     assert rows[0]["loss_qstar"] != "" and float(rows[0]["eps"]) == 0.5
@@ -106,7 +106,7 @@ def test_resume_after_sigkill_continues_from_the_last_checkpoint(dataset, tmp_pa
     assert r.returncode == 0, r.stderr[-2000:]
     import csv
 
-    rows = [r for r in csv.DictReader(open(run / "metrics.csv")) if r["phase"] == "online"]
+    rows = [r for r in csv.DictReader((run / "metrics.csv").open()) if r["phase"] == "online"]
     assert [int(x["episode"]) for x in rows] == list(range(1, 9)), before
     import json
 
