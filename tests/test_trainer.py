@@ -134,9 +134,9 @@ def test_bad_configs_are_refused_with_the_key_named(dataset, tmp_path):
             tmp_path / "b",
         )
     # ADET without a live expert works from the pre-filled demonstrations if exploration is noise.
-    Trainer(from_dict(TrainConfig, _cfg(dataset, **{"algo.name": "adet", "online.episodes": 5,
-                                                    "online.expert_access": False, "online.exploration": "noise"})),
-            tmp_path / "c")  # fmt: skip
+    no_expert = {"algo.name": "adet", "online.episodes": 5, "online.expert_access": False,
+                 "online.exploration": "noise"}  # fmt: skip
+    Trainer(from_dict(TrainConfig, _cfg(dataset, **no_expert)), tmp_path / "c")
     import torch
 
     if not torch.cuda.is_available():
