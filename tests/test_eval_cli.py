@@ -1,0 +1,71 @@
+"""pixelds eval: held-out seeds only, LeRobot-style keys, expert/random references, video, offline mode."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from pixelds.cli.main import main
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> tuple[Path, Path]:
+    from pixelds.data.generate import generate
+    from pixelds.data.spec import GenerationSpec
+    from pixelds.learning.config import TrainConfig
+    from pixelds.learning.trainer import train
+    from pixelds.typed_config import from_dict
+
+    base = tmp_path_factory.mktemp("eval")
+    data = base / "ds"
+    generate(GenerationSpec(task="block_stacking", env={"num_cubes": 2}), 10, data, workers=1, progress=False)
+    cfg = {"task": "block_stacking", "env": {"num_cubes": 2}, "network": {"arch": "unet", "unet_channels": 8},
+           "algo": {"name": "bc", "lr": 1e-3}, "datasets": [{"path": str(data)}], "pretrain": {"updates": 5},
+           "eval": {"final_episodes": 0}}  # fmt: skip
+    train(from_dict(TrainConfig, cfg), base / "run", progress=False)
+    return base / "run", data
+
+
+def test_eval_writes_lerobot_style_keys_with_references(trained, tmp_path, capsys):
+    run, _ = trained
+    out = tmp_path / "eval_info.json"
+    assert (
+        main(["eval", str(run), "--episodes", "3", "--out", str(out), "--video", str(tmp_path / "v.gif")])
+        == 0
+    )
+    info = json.loads(out.read_text())
+    assert {"pc_success", "avg_sum_reward", "n_episodes"} <= set(info) and info["n_episodes"] == 3
+    assert info["task"] == "block_stacking" and info["env"]["num_cubes"] == 2  # read from the checkpoint
+    eps = info["policy"]["episodes"]
+    assert [e["seed"] for e in eps] == [1_000_000_000, 1_000_000_001, 1_000_000_002]
+    assert {"seed", "success", "steps", "discounted_return"} <= set(eps[0])
+    assert info["expert"]["pc_success"] == 100.0 and info["random"]["n_episodes"] == 3
+    assert (tmp_path / "v.gif").stat().st_size > 1000
+    assert "success" in capsys.readouterr().out
+
+
+def test_eval_refuses_dataset_and_training_seeds(trained, tmp_path, capsys):
+    run, _ = trained
+    assert (
+        main(["eval", str(run), "--episodes", "3", "--seed-start", "0", "--out", str(tmp_path / "x.json")])
+        == 1
+    )
+    err = capsys.readouterr().err
+    assert "dataset/training seed" in err and err.strip().count("\n") == 0
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_offline_eval_against_the_dataset_split(trained, tmp_path):
+    run, data = trained
+    out = tmp_path / "off.json"
+    assert main(["eval", str(run), "--dataset", str(data), "--split", "train", "--out", str(out)]) == 0
+    off = json.loads(out.read_text())["offline"]
+    assert off["n_frames"] > 0 and 0.0 <= off["top1_agreement"] <= off["within_one_pixel_and_rotation"] <= 1.0
+    assert off["q_expert_mae"] >= 0
+
+
+def test_eval_of_a_missing_checkpoint_is_one_line(tmp_path, capsys):
+    assert main(["eval", str(tmp_path), "--task", "block_stacking"]) == 1
+    assert "no network checkpoint" in capsys.readouterr().err
