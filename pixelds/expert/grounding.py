@@ -94,12 +94,6 @@ class Grounder:
             return 0.0
         return max(0.0, float(hm[rows[ok], cols[ok]].max()) - tip_z - 0.002)
 
-    def _clearance(self, states: list[ObjectState], point: np.ndarray, skip: set[int]) -> float:
-        """Distance from ``point`` to the nearest other object's keep-out footprint."""
-        return min(
-            (_keep_out_distance(st, point) for i, st in enumerate(states) if i not in skip), default=1.0
-        )
-
     # ------------------------------------------------------------------ picks
     def ground_pick(self, index: int, scene: Scene) -> tuple[np.ndarray, float, HandState]:
         """Best pick of object ``index``, its cost, and the hand state a clean grasp would give."""
@@ -206,18 +200,24 @@ class Grounder:
             d = spot - anchor.position[:2]
             return [(spot, math.atan2(d[1], d[0]), 0.0)]
         r = SHAPES[Kind.CUBE].footprint_radius()
+        headings = anchor.yaw + np.arange(16) * (math.pi / 8)
+        u = np.stack([np.cos(headings), np.sin(headings)], axis=1)  # (16, 2)
+        spots = anchor.position[:2] + PAIR_SPACING * u
+        # The pair and whatever will span it cover the strip from the anchor's far side to the new
+        # cube's far side: keep all of it clear of the other objects' keep-out zones.
+        strips = anchor.position[:2] + (_STRIP[None, :, None] * (PAIR_SPACING + 0.03) - 0.015) * u[:, None, :]
+        clearance = np.full(strips.shape[:2], 1.0)
+        for i, st in enumerate(states):
+            if i not in (held, j):
+                clearance = np.minimum(clearance, _keep_out_distance(st, strips))
+        room = clearance.min(axis=1) - r
         out = []
         for k in range(16):
-            heading = anchor.yaw + k * math.pi / 8
-            u = np.array([math.cos(heading), math.sin(heading)])
-            spot = anchor.position[:2] + PAIR_SPACING * u
-            if not self.ws.contains(spot[0], spot[1], margin=0.032):
-                continue
-            # The pair and whatever will span it cover the strip from the anchor's far side to the
-            # new cube's far side: keep all of it clear of the other objects' keep-out zones.
-            strip = anchor.position[:2] + np.outer(_STRIP, u) * (PAIR_SPACING + 0.03) - 0.015 * u
-            room = min(self._clearance(states, p, {held, j}) for p in strip) - r
-            out.append((spot, heading, max(0.0, 0.01 - room)))
+            if self.ws.contains(spots[k, 0], spots[k, 1], margin=0.032):
+                out.append((spots[k], float(headings[k]), max(0.0, 0.01 - float(room[k]))))
+        # Only the roomiest few are worth grounding in full (finger checks per rotation).
+        out.sort(key=lambda c: c[2])
+        out = out[:4]
         return out or [(anchor.position[:2] + PAIR_SPACING * np.array([1.0, 0.0]), 0.0, 1.0)]
 
     def ground_place(self, intent: tuple, scene: Scene, hand: HandState) -> tuple[np.ndarray, float]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pybullet as pb
@@ -44,12 +45,12 @@ class ObjectState:
     def shape(self) -> Shape:
         return SHAPES[self.kind]
 
-    @property
+    @cached_property
     def up_axis(self) -> int:
         """Local axis (0 x, 1 y, 2 z) closest to world up or down."""
         return int(np.argmax(np.abs(self.rotation[2, :])))
 
-    @property
+    @cached_property
     def yaw(self) -> float:
         """Heading of the object's long axis (local +y), radians; of local +x if +y points up.
 
