@@ -19,6 +19,8 @@ COMMANDS = {
     "push": "Publish a dataset with its card to the Hugging Face Hub.",
     "train": "Train from a recipe: pre-fill, pretrain offline, fine-tune online, evaluate.",
     "eval": "Evaluate a trained network on held-out seeds (or offline against a dataset).",
+    "sweep": "Run a recipe over seeds and variants, locally in parallel or on Ray.",
+    "plot": "Learning curves over seeds and a table of final held-out success.",
 }
 
 

@@ -15,21 +15,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("recipe", help="YAML recipe (see recipes/)")
     p.add_argument("overrides", nargs="*", metavar="KEY.PATH=VALUE", help="recipe overrides")
     p.add_argument("--out", default=None, help="run folder (default: runs/NAME)")
+    p.add_argument("--variant", default=None, help="run this variant of the recipe (see its variants:)")
+    p.add_argument("--seed", type=int, default=None, help="override the recipe's seed")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def load_recipe(path: str, overrides: list[str]):
-    from pixelds.learning.config import TrainConfig
-    from pixelds.typed_config import apply_overrides, from_dict, load_yaml
-
-    return from_dict(TrainConfig, apply_overrides(load_yaml(path), overrides))
-
-
 def run(args: argparse.Namespace) -> int:
+    from pixelds.learning.recipes import load_recipe, resolve
     from pixelds.learning.trainer import train
 
-    cfg = load_recipe(args.recipe, args.overrides)
+    cfg = resolve(load_recipe(args.recipe, args.overrides), args.variant, args.seed)
     out = Path(args.out or Path("runs") / cfg.name)
     result = train(cfg, out, resume=args.resume, progress=not args.quiet)
     print(

@@ -86,6 +86,14 @@ class EvalSection:
 
 
 @dataclass(frozen=True)
+class VariantSection:
+    """One arm of a comparison: a name and dotted overrides applied on top of the recipe."""
+
+    name: str = ""
+    overrides: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     name: str = "run"
     seed: int = 0
@@ -102,6 +110,7 @@ class TrainConfig:
     checkpoint_every: int = 100  # online episodes between checkpoints
     save_buffer: bool = False  # include the replay buffer in checkpoints (exact resume; large)
     seeds: list[int] = field(default_factory=list)  # for sweeps: repeat the run with these seeds
+    variants: list[VariantSection] = field(default_factory=list)  # for sweeps: arms to compare
 
     def __post_init__(self) -> None:
         try:

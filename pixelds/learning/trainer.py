@@ -29,7 +29,7 @@ from pixelds.learning.algorithms import ALGORITHMS, Algorithm, TensorBatch, comp
 from pixelds.learning.buffer import ReplayBuffer
 from pixelds.learning.collector import EnvPool
 from pixelds.learning.config import TrainConfig
-from pixelds.learning.evaluate import greedy_policy, run_episodes
+from pixelds.learning.evaluate import expert_policy, greedy_policy, run_episodes
 from pixelds.learning.networks import build_network, load_weights, save_network
 from pixelds.learning.policy import linear_schedule, select_actions
 from pixelds.learning.prefill import load_dataset_episodes, prefill, resolve_dataset
@@ -256,6 +256,13 @@ class Trainer:
         wall0 = self.state.wall_s - t0
         if self.state.phase == "pretrain":
             self._pretrain(net, target, opt, buf, wall0)
+            if cfg.eval.every > 0 and cfg.online.episodes > 0:
+                # The curve's first point: the policy before any online episode.
+                summary = self.evaluate(net, cfg.eval.episodes)
+                row = {"phase": "eval", "episode": 0, "env_steps": 0, "updates": self.state.updates,
+                       "eval_success": summary["pc_success"] / 100, "eval_episodes": summary["n_episodes"],
+                       "wall_s": time.perf_counter() + wall0}  # fmt: skip
+                self.run.append_metrics(row)
             self.state.phase = "online"
             self._checkpoint(net, target, opt, buf)
         if self.state.phase == "online":
@@ -433,14 +440,16 @@ class Trainer:
             self._checkpoint(net, target, opt, buf)
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, net, episodes: int) -> dict:
+    def evaluate(self, net, episodes: int, policy=None) -> dict:
+        """Greedy ``net`` (or ``policy``) on the first ``episodes`` held-out seeds."""
         import pixelds
 
         env = pixelds.make(self.cfg.task, **self.cfg.env)
         net.eval()
         try:
             seeds = list(range(self.cfg.eval.seed_start, self.cfg.eval.seed_start + episodes))
-            return run_episodes(env, greedy_policy(net, self.device), seeds, gamma=self.cfg.algo.gamma)
+            pol = policy or greedy_policy(net, self.device)
+            return run_episodes(env, pol, seeds, gamma=self.cfg.algo.gamma)
         finally:
             net.train()
             env.close()
@@ -450,6 +459,8 @@ class Trainer:
         if n <= 0:
             return {"n_episodes": 0}
         summary = self.evaluate(net, n)
+        expert = self.evaluate(net, n, policy=expert_policy)
+        summary["expert"] = {k: v for k, v in expert.items() if k != "episodes"}
         summary["task"] = self.cfg.task
         summary["checkpoint"] = str(self.run.latest_checkpoint())
         return summary

@@ -1,0 +1,168 @@
+"""Learning curves and result tables from run folders (like thesis Fig. 4.2).
+
+Runs are grouped by their config ``name`` (a sweep names them ``recipe-variant``), so seeds of one
+arm average together. Curves show success against episodes: the training success in a moving window,
+or the held-out evaluations (``--metric eval``), as the mean over seeds with a band of one standard
+error; the expert's held-out level is a dashed line. The table gives each arm's final held-out success
+with a 95% Wilson interval over all its evaluation episodes.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+
+@dataclass
+class RunResult:
+    root: Path
+    name: str
+    seed: int
+    episodes: np.ndarray  # online episode index per row
+    train_success: np.ndarray
+    eval_points: list[tuple[int, float]] = field(default_factory=list)
+    pretrain_eval: float | None = None
+    final: dict | None = None  # eval_info.json
+
+
+def find_runs(paths: list[str | Path]) -> list[Path]:
+    out = []
+    for p in map(Path, paths):
+        if (p / "metrics.csv").is_file():
+            out.append(p)
+        else:
+            out += sorted(q.parent for q in p.rglob("metrics.csv"))
+    if not out:
+        raise ValueError(f"no run folders (with metrics.csv) under {', '.join(map(str, paths))}")
+    return out
+
+
+def load_run(root: Path) -> RunResult:
+    cfg = yaml.safe_load((root / "config.yaml").read_text()) if (root / "config.yaml").is_file() else {}
+    rows = list(csv.DictReader((root / "metrics.csv").open()))
+    online = [r for r in rows if r["phase"] == "online"]
+    eps = np.array([int(r["episode"]) for r in online], dtype=np.int64)
+    succ = np.array([float(r["train_success"] or 0) for r in online])
+    evals = [(int(r["episode"]), float(r["eval_success"])) for r in rows if r.get("eval_success")]
+    final = json.loads((root / "eval_info.json").read_text()) if (root / "eval_info.json").is_file() else None
+    return RunResult(root, cfg.get("name", root.name), int(cfg.get("seed", 0)), eps, succ, evals, None, final)
+
+
+def moving_average(x: np.ndarray, window: int) -> np.ndarray:
+    if len(x) == 0:
+        return x
+    c = np.cumsum(np.insert(x.astype(np.float64), 0, 0.0))
+    idx = np.arange(1, len(x) + 1)
+    lo = np.maximum(0, idx - window)
+    return (c[idx] - c[lo]) / (idx - lo)
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    if n == 0:
+        return (0.0, 0.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def group_runs(runs: list[RunResult]) -> dict[str, list[RunResult]]:
+    groups: dict[str, list[RunResult]] = {}
+    for r in runs:
+        groups.setdefault(r.name, []).append(r)
+    return groups
+
+
+def results_table(groups: dict[str, list[RunResult]]) -> list[dict]:
+    table = []
+    for name, runs in groups.items():
+        finals = [r.final for r in runs if r.final and r.final.get("n_episodes")]
+        n = sum(f["n_episodes"] for f in finals)
+        k = sum(sum(e["success"] for e in f["episodes"]) for f in finals)
+        lo, hi = wilson(k, n)
+        per_seed = [f["pc_success"] for f in finals]
+        expert = [f["expert"]["pc_success"] for f in finals if isinstance(f.get("expert"), dict)]
+        table.append({
+            "name": name, "seeds": len(runs), "episodes": n, "success": k / n if n else float("nan"),
+            "ci95": (lo, hi), "per_seed": per_seed,
+            "online_episodes": max(int(r.episodes.max(initial=0)) for r in runs),
+            "expert": float(np.mean(expert)) / 100 if expert else None,
+        })  # fmt: skip
+    return table
+
+
+def format_table(table: list[dict]) -> str:
+    lines = [
+        "| run | seeds | online episodes | held-out success | 95% CI | per seed | expert |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for t in table:
+        per = ", ".join(f"{p:.0f}%" for p in t["per_seed"])
+        exp = f"{t['expert']:.0%}" if t["expert"] is not None else "-"
+        lines.append(
+            f"| {t['name']} | {t['seeds']} | {t['online_episodes']} | {t['success']:.1%} "
+            f"({t['episodes']} episodes) | {t['ci95'][0]:.1%}-{t['ci95'][1]:.1%} | {per} | {exp} |"
+        )
+    return "\n".join(lines)
+
+
+def plot_curves(
+    groups: dict[str, list[RunResult]], out: Path, metric: str = "eval", window: int = 100, title: str = ""
+) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    expert_levels = []
+    for name, runs in groups.items():
+        if metric == "eval":
+            xs = sorted({e for r in runs for e, _ in r.eval_points})
+            if not xs:
+                continue
+            ys = np.array([[dict(r.eval_points).get(x, np.nan) for x in xs] for r in runs], dtype=float)
+        else:
+            horizon = min(int(r.episodes.max(initial=0)) for r in runs)
+            if horizon == 0:
+                continue
+            xs = list(range(1, horizon + 1))
+            ys = np.array([moving_average(r.train_success, window)[:horizon] for r in runs])
+        mean = np.nanmean(ys, axis=0)
+        n = np.sum(~np.isnan(ys), axis=0)
+        se = (
+            np.nanstd(ys, axis=0, ddof=1) / np.sqrt(np.maximum(n, 1))
+            if len(runs) > 1
+            else np.zeros_like(mean)
+        )
+        line = ax.plot(
+            xs,
+            mean,
+            label=f"{name} ({len(runs)} seed{'s' if len(runs) > 1 else ''})",
+            marker="o" if metric == "eval" else None,
+            ms=3,
+        )[0]
+        ax.fill_between(xs, mean - se, mean + se, color=line.get_color(), alpha=0.2, lw=0)
+        expert_levels += [r.final["expert"]["pc_success"] / 100 for r in runs
+                          if r.final and isinstance(r.final.get("expert"), dict)]  # fmt: skip
+    if expert_levels:
+        ax.axhline(float(np.mean(expert_levels)), color="k", ls="--", lw=1, label="expert")
+    ax.set_xlabel("online episodes")
+    ax.set_ylabel("held-out success" if metric == "eval" else f"training success ({window}-episode window)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out

@@ -1,0 +1,65 @@
+"""Recipes: YAML training configs, their variants and seeds, resolved into typed TrainConfigs.
+
+A recipe is a :class:`~pixelds.learning.config.TrainConfig` in YAML. ``variants`` (name + dotted
+overrides) list the arms of a comparison and ``seeds`` the repetitions; ``pixelds train`` runs one
+(``--variant``), ``pixelds sweep`` runs them all. Command-line overrides apply first, then the
+variant's, then ``seed``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from pixelds.learning.config import TrainConfig
+from pixelds.typed_config import ConfigError, apply_overrides, from_dict, load_yaml
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep: its config and where it goes."""
+
+    config: TrainConfig
+    variant: str
+    seed: int
+    out: Path
+
+
+def load_recipe(path: str | Path, overrides: list[str] | None = None) -> dict:
+    """The recipe as plain data with overrides applied, checked by typing it once."""
+    data = apply_overrides(load_yaml(str(path)), overrides or [])
+    from_dict(TrainConfig, data)
+    return data
+
+
+def resolve(data: dict, variant: str | None = None, seed: int | None = None) -> TrainConfig:
+    """The TrainConfig of one variant (None: the recipe as written) and seed."""
+    data = dict(data)
+    variants = data.get("variants") or []
+    if variant is not None:
+        match = [v for v in variants if v.get("name") == variant]
+        if not match:
+            names = ", ".join(v.get("name", "?") for v in variants) or "none"
+            raise ConfigError(f"variant {variant!r} is not in the recipe; variants: {names}")
+        data = apply_overrides(data, list(match[0].get("overrides", [])))
+        data["name"] = f"{data.get('name', 'run')}-{variant}"
+    if seed is not None:
+        data["seed"] = seed
+        online = dict(data.get("online") or {})
+        # Different seeds see different training episodes (evaluation seeds stay the same).
+        online["seed_start"] = int(online.get("seed_start", 0)) + 1_000_000 * seed
+        data["online"] = online
+    return from_dict(TrainConfig, data)
+
+
+def plan_runs(data: dict, out_root: Path, seeds: list[int] | None = None) -> list[RunSpec]:
+    """Every (variant, seed) run of a recipe, with its run folder under ``out_root``."""
+    names = [v["name"] for v in data.get("variants") or []] or [None]
+    seeds = seeds if seeds is not None else (list(data.get("seeds") or []) or [int(data.get("seed", 0))])
+    runs = []
+    for name in names:
+        for s in seeds:
+            cfg = resolve(data, name, s)
+            out = out_root / (name or "base") / f"seed-{s}"
+            runs.append(RunSpec(cfg, name or "base", s, out))
+    return runs
