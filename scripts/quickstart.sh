@@ -25,5 +25,7 @@ fi
 [ "${1:-}" = "--install" ] && exit 0
 
 mkdir -p outputs
-echo "== main job: expert rollout on block_stacking, picture of every step"
-.venv/bin/pixelds render --task block_stacking --seed 0 --out outputs/quickstart.png
+echo "== main job (recipes/quickstart.yaml): 50 expert episodes -> LeRobot dataset, pretrain, fine-tune, evaluate"
+.venv/bin/pixelds train recipes/quickstart.yaml --out runs/quickstart --resume
+.venv/bin/pixelds plot runs/quickstart --out outputs/quickstart_curve.png
+.venv/bin/pixelds render --task block_stacking --seed 1000000000 --out outputs/quickstart_expert.png

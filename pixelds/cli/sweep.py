@@ -28,6 +28,11 @@ def _status(out: Path) -> str:
     return "partial" if (out / "config.yaml").is_file() else "new"
 
 
+def _log_path(out_root: Path, run) -> Path:
+    """Each run's output, beside (not inside) its run folder."""
+    return out_root / "logs" / f"{run.variant}-seed-{run.seed}.log"
+
+
 def _train_cmd(args, run) -> list[str]:
     cmd = [sys.executable, "-m", "pixelds.cli.main", "train", args.recipe, *args.overrides, "--seed",
            str(run.seed), "--out", str(run.out), "--quiet"]  # fmt: skip
@@ -61,6 +66,15 @@ def run(args: argparse.Namespace) -> int:
         runs = [r for r in runs if r.variant in args.variants]
     todo = [r for r in runs if _status(r.out) != "done"]
     print(f"{len(runs)} runs ({len(runs) - len(todo)} already done) -> {out_root}")
+    # Datasets shared by several runs are made once, here, rather than raced for by the runs.
+    from pixelds.learning.trainer import prepare_datasets
+
+    made: set[tuple] = set()
+    for r in todo:
+        key = tuple(d.path for d in r.config.datasets)
+        if key not in made:
+            prepare_datasets(r.config)
+            made.add(key)
     failed = []
     if args.backend == "ray":
         import ray
@@ -86,8 +100,9 @@ def run(args: argparse.Namespace) -> int:
         while pending or active:
             while pending and len(active) < max(1, args.parallel):
                 r = pending.pop(0)
-                r.out.mkdir(parents=True, exist_ok=True)
-                log = open(r.out / "sweep.log", "a")  # noqa: SIM115 - closed when the run ends
+                log_path = _log_path(out_root, r)
+                log_path.parent.mkdir(parents=True, exist_ok=True)
+                log = open(log_path, "a")  # noqa: SIM115 - closed when the run ends
                 active.append(
                     (subprocess.Popen(_train_cmd(args, r), env=env, stdout=log, stderr=log), r, log)
                 )
@@ -101,6 +116,6 @@ def run(args: argparse.Namespace) -> int:
                     if not ok:
                         failed.append(r)
                     print(f"  {'done' if ok else 'FAIL'}  {r.variant} seed {r.seed}"
-                          + ("" if ok else f" (see {r.out / 'sweep.log'})"))  # fmt: skip
+                          + ("" if ok else f" (see {_log_path(out_root, r)})"))  # fmt: skip
     print(f"finished: {len(todo) - len(failed)} ok, {len(failed)} failed; plot with: pixelds plot {out_root}")
     return 1 if failed else 0

@@ -96,38 +96,7 @@ class Trainer:
 
     # ------------------------------------------------------------------ setup
     def _datasets(self) -> list[str]:
-        from pixelds.data.generate import generate
-        from pixelds.data.spec import GenerationSpec
-
-        out = []
-        for i, ds in enumerate(self.cfg.datasets):
-            local = Path(ds.path)
-            if (local / "meta/pixelds.json").is_file():
-                pass
-            elif ds.generate is not None:
-                g = ds.generate
-                spec = GenerationSpec(
-                    task=self.cfg.task,
-                    env=dict(self.cfg.env),
-                    seed_start=g.seed_start,
-                    keep_failures=g.keep_failures,
-                )
-                generate(
-                    spec,
-                    g.episodes,
-                    local,
-                    workers=g.workers,
-                    resume=local.exists(),
-                    progress=self.progress,
-                    command=f"(recipe {self.cfg.name}: datasets[{i}].generate)",
-                )
-            elif not (local.exists() or _looks_like_repo_id(ds.path)):
-                raise PixeldsError(
-                    f"datasets[{i}].path: {ds.path} does not exist and there is no datasets[{i}].generate "
-                    "section to make it"
-                )
-            out.append(ds.path)
-        return out
+        return prepare_datasets(self.cfg, self.progress)
 
     def _build(self):
         net = build_network(self.net_cfg).to(self.device)
@@ -464,6 +433,53 @@ class Trainer:
         summary["task"] = self.cfg.task
         summary["checkpoint"] = str(self.run.latest_checkpoint())
         return summary
+
+
+def _generate_command(cfg: TrainConfig, path: str, g) -> str:
+    """The ``pixelds generate`` command equivalent to a recipe's generate section."""
+    env = " ".join(f"{k}={v}" for k, v in sorted(cfg.env.items()))
+    return (
+        f"pixelds generate --task {cfg.task} --episodes {g.episodes} --seed-start {g.seed_start} "
+        f"--workers {g.workers} --out {path}"
+        + (" --keep-failures" if g.keep_failures else "")
+        + (f" --config {env}" if env else "")
+    )
+
+
+def prepare_datasets(cfg: TrainConfig, progress: bool = True) -> list[str]:
+    """The config's dataset sources, generating those that have a ``generate`` section and are missing."""
+    from pixelds.data.generate import generate
+    from pixelds.data.spec import GenerationSpec
+
+    out = []
+    for i, ds in enumerate(cfg.datasets):
+        local = Path(ds.path)
+        if (local / "meta/pixelds.json").is_file():
+            pass
+        elif ds.generate is not None:
+            g = ds.generate
+            spec = GenerationSpec(
+                task=cfg.task,
+                env=dict(cfg.env),
+                seed_start=g.seed_start,
+                keep_failures=g.keep_failures,
+            )
+            generate(
+                spec,
+                g.episodes,
+                local,
+                workers=g.workers,
+                resume=local.exists(),
+                progress=progress,
+                command=_generate_command(cfg, ds.path, g),
+            )
+        elif not (local.exists() or _looks_like_repo_id(ds.path)):
+            raise PixeldsError(
+                f"datasets[{i}].path: {ds.path} does not exist and there is no datasets[{i}].generate "
+                "section to make it"
+            )
+        out.append(ds.path)
+    return out
 
 
 def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict:

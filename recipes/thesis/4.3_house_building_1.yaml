@@ -1,0 +1,28 @@
+# Thesis section 4.3 on house_building_1: the seven algorithms of table 5.1 from scratch (no dataset), with the
+# thesis's hyper-parameters (Adam 5e-6, gamma 0.5, batch 32 for DQN variants / 16 for the others,
+# 100k buffer, eps 0.5 -> 0 over 10000 episodes, 5 simulators, 5 seeds) and the proposed network (d).
+# GPU-scale: run with pixelds sweep recipes/thesis/4.3_house_building_1.yaml --parallel K, then pixelds plot.
+name: thesis-4.3-house_building_1
+task: house_building_1
+seeds: [0, 1, 2, 3, 4]
+device: auto
+network: {arch: fcn_dynamic_pyramid}
+algo: {name: dqn, lr: 5.0e-6, gamma: 0.5}
+buffer: {capacity: 100000}
+online:
+  episodes: 15000
+  workers: 5
+  updates_per_step: 1.0
+  eps_start: 0.5
+  eps_end: 0.0
+  eps_episodes: 10000
+eval: {every: 1000, episodes: 50, final_episodes: 100}
+checkpoint_every: 500
+variants:
+  - {name: dqn, overrides: [algo.name=dqn]}
+  - {name: dqn_qstar, overrides: [algo.name=dqn_qstar]}
+  - {name: dqn_guided, overrides: [algo.name=dqn_guided]}
+  - {name: dqn_qstar_guided, overrides: [algo.name=dqn_qstar_guided]}
+  - {name: dagger, overrides: [algo.name=dagger]}
+  - {name: adet, overrides: [algo.name=adet]}
+  - {name: adet_qstar, overrides: [algo.name=adet_qstar]}

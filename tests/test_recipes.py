@@ -1,0 +1,110 @@
+"""Recipes: every shipped recipe loads; bad keys, types and datasets are one-line errors naming the key;
+overrides, variants and seeds resolve; sweep and plot work end to end on a tiny recipe."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pixelds.cli.main import main
+from pixelds.learning.recipes import load_recipe, plan_runs, resolve
+from pixelds.typed_config import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1] / "recipes"
+RECIPES = sorted(ROOT.rglob("*.yaml"))
+
+
+def test_recipes_are_shipped_for_every_experiment():
+    names = {
+        p.relative_to(p.parents[1] if p.parent.name != "recipes" else p.parent).as_posix() for p in RECIPES
+    }
+    assert "quickstart.yaml" in names
+    assert {f"finetune/{t}.yaml" for t in ("block_stacking", "house_building_1", "house_building_2",
+                                           "house_building_3", "house_building_4")} <= names  # fmt: skip
+    assert (
+        sum(n.startswith("thesis/4.3_") for n in names) == 4
+        and sum(n.startswith("thesis/4.4_") for n in names) == 2
+    )
+
+
+@pytest.mark.parametrize("path", RECIPES, ids=lambda p: p.stem)
+def test_every_shipped_recipe_resolves(path):
+    data = load_recipe(path)
+    runs = plan_runs(data, Path("/tmp/never-written"))
+    assert runs and all(r.config.task for r in runs)
+    if "thesis/4.3" in str(path):
+        assert {r.config.algo.name for r in runs} == {"dqn", "dqn_qstar", "dqn_guided", "dqn_qstar_guided",
+                                                      "dagger", "adet", "adet_qstar"}  # fmt: skip
+        assert runs[0].config.algo.lr == 5e-6 and runs[0].config.algo.gamma == 0.5
+
+
+def _write(tmp_path, data) -> Path:
+    p = tmp_path / "r.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def test_unknown_key_names_its_path(tmp_path):
+    with pytest.raises(ConfigError, match=r"^online\.episods: unknown key; valid keys here: episodes"):
+        load_recipe(_write(tmp_path, {"online": {"episods": 3}}))
+    with pytest.raises(ConfigError, match=r"^datasets\[0\]\.generate\.episodess: unknown key"):
+        load_recipe(_write(tmp_path, {"datasets": [{"path": "x", "generate": {"episodess": 3}}]}))
+
+
+def test_wrong_type_names_its_path(tmp_path):
+    with pytest.raises(ConfigError, match=r"^online\.episodes: expected an integer, got 'many'"):
+        load_recipe(_write(tmp_path, {"online": {"episodes": "many"}}))
+    with pytest.raises(ConfigError, match=r"^algo\.lr: expected a number"):
+        load_recipe(_write(tmp_path, {"algo": {"lr": True}}))
+    with pytest.raises(ConfigError, match=r"^network: .*arch"):
+        load_recipe(_write(tmp_path, {"network": {"arch": "resnet"}}))
+
+
+def test_overrides_variants_and_seeds(tmp_path):
+    data = load_recipe(ROOT / "quickstart.yaml", ["algo.lr=1e-4", "online.episodes=7"])
+    cfg = resolve(data, seed=2)
+    assert cfg.algo.lr == 1e-4 and cfg.online.episodes == 7 and cfg.seed == 2
+    assert cfg.online.seed_start == 2_000_000  # seeds see different training episodes
+    thesis = load_recipe(next(p for p in RECIPES if p.name == "4.3_house_building_1.yaml"))
+    assert resolve(thesis, "dagger").algo.name == "dagger"
+    with pytest.raises(ConfigError, match="variant 'nope' is not in the recipe"):
+        resolve(thesis, "nope")
+
+
+def test_missing_dataset_without_generate_is_one_line(tmp_path, capsys):
+    recipe = _write(tmp_path, {"task": "block_stacking", "datasets": [{"path": str(tmp_path / "none")}],
+                               "pretrain": {"updates": 1}, "eval": {"final_episodes": 0}})  # fmt: skip
+    assert main(["train", str(recipe), "--out", str(tmp_path / "run")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "datasets[0].path" in err and "no datasets[0].generate" in err
+
+
+def test_cli_rejects_bad_override_in_one_line(tmp_path, capsys):
+    assert main(["train", str(ROOT / "quickstart.yaml"), "online.episods=3"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "online.episods: unknown key" in err
+
+
+def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
+    recipe = _write(tmp_path, {
+        "name": "tiny", "task": "block_stacking", "env": {"num_cubes": 2}, "seeds": [0, 1],
+        "network": {"arch": "unet", "unet_channels": 8}, "algo": {"name": "bc", "lr": 1e-3},
+        "datasets": [{"path": str(tmp_path / "ds"), "generate": {"episodes": 4, "workers": 1}}],
+        "pretrain": {"updates": 3}, "online": {"episodes": 2, "workers": 0},
+        "eval": {"every": 1, "episodes": 2, "final_episodes": 2},
+        "variants": [{"name": "a"}, {"name": "b", "overrides": ["algo.lr=1e-4"]}],
+    })  # fmt: skip
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(recipe), "--out", str(out), "--parallel", "2"]) == 0
+    infos = sorted(out.rglob("eval_info.json"))
+    assert len(infos) == 4 and all(json.loads(p.read_text())["n_episodes"] == 2 for p in infos)
+    assert main(["sweep", str(recipe), "--out", str(out)]) == 0  # everything done: nothing rerun
+    assert "4 already done" in capsys.readouterr().out
+    png = tmp_path / "curves.png"
+    assert main(["plot", str(out), "--out", str(png)]) == 0
+    assert png.stat().st_size > 5000
+    table = png.with_suffix(".md").read_text()
+    assert "tiny-a" in table and "tiny-b" in table and "| 2 |" in table
