@@ -132,7 +132,9 @@ def test_numbers_match_the_dataset(carded):
     assert f"`[{meta['seeds']['start']}, {meta['seeds']['stop']})`" in text
     assert meta["split"]["rule"] in text
     size = sum(p.stat().st_size for d in ("data", "meta") for p in (root / d).rglob("*") if p.is_file())
-    assert f"{size / 2**20:.1f} MiB" in _table_value(text, "Size on disk")
+    unit = next(u for u, k in (("MiB", 2**20), ("KiB", 2**10)) if size >= k)
+    scale = {"MiB": 2**20, "KiB": 2**10}[unit]
+    assert f"{size / scale:.1f} {unit}" in _table_value(text, "Size on disk")
 
 
 def test_command_citation_features_and_loading_are_on_the_card(carded):

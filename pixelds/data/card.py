@@ -6,9 +6,9 @@ the command, seeds, split rule, expert success and digest are copied from ``meta
 features table from :func:`pixelds.data.features.feature_table`, and the preview is drawn from the
 first episode's stored frames.
 
-Templates use a deliberately tiny syntax (``{{name}}`` and ``{{> file.md}}``, see
-``datasets_cards/README.md``) with one rule that ``string.Template`` and Jinja defaults lack: a
-placeholder without a value is an error, never an empty string or a literal ``{{name}}`` on the Hub.
+The templates are filled by the strict renderer of :mod:`pixelds.data.templates` (a placeholder
+without a value is an error) and the preview is drawn by :mod:`pixelds.data.preview`; both are
+re-exported here.
 
 The card ends with a hidden marker (digest, repo id, license) so that ``pixelds push`` can tell a card
 that still describes the dataset from one left over from before the dataset was extended.
@@ -22,26 +22,28 @@ import math
 import os
 import re
 from collections import Counter
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from pixelds.data.features import FPS, feature_table
-from pixelds.data.layout import DatasetPaths, read_json, writer_lock
+from pixelds.data.layout import DatasetPaths, atomic_path, parquet_files, read_json, writer_lock
+from pixelds.data.preview import read_episode, render_preview
+from pixelds.data.templates import (
+    TEMPLATES_DIR,
+    TemplateError,
+    expand_includes,
+    fill_placeholders,
+    render_template,
+)
 from pixelds.errors import PixeldsError
 
-TEMPLATES_DIR = Path(__file__).resolve().parents[2] / "datasets_cards"
 DEFAULT_LICENSE = "mit"
 CARD_NAME = "README.md"
 PREVIEW_NAME = "preview.png"
 MARKER_RE = re.compile(r"<!-- pixelds-card: (\{.*?\}) -->")
-
-_TAG_RE = re.compile(r"\{\{(.*?)\}\}", re.DOTALL)
-_NAME_RE = re.compile(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*")
-_INCLUDE_RE = re.compile(r"\s*>\s*([A-Za-z0-9_.\-]+\.md)\s*")
-_MAX_INCLUDE_DEPTH = 8
 
 # LeRobot's own columns, which feature_table does not describe.
 _LEROBOT_COLUMNS = {
@@ -59,70 +61,6 @@ _TASK_TITLES = {
     "house_building_4": "House Building 4",
 }
 _KIND_NAMES = {"cube": "cube", "brick": "brick", "triangle": "short triangular roof", "roof": "long roof"}
-
-
-class TemplateError(PixeldsError):
-    """A template refers to a value or file that does not exist, or is malformed."""
-
-
-# ----------------------------------------------------------------------------- the renderer
-def fill_placeholders(text: str, values: Mapping[str, object], source: str = "template") -> str:
-    """Replace every ``{{name}}`` in ``text``; raise :class:`TemplateError` on any missing value.
-
-    Substituted values are not scanned again, so a value may contain braces. Any ``{{`` or ``}}``
-    that is not a well-formed placeholder (an include left unexpanded, a typo) is also an error.
-    """
-    pieces: list[str] = []
-    missing: list[str] = []
-    pos = 0
-    for m in _TAG_RE.finditer(text):
-        literal = text[pos : m.start()]
-        _check_literal(literal, source)
-        pieces.append(literal)
-        name = _NAME_RE.fullmatch(m.group(1))
-        if name is None:
-            raise TemplateError(f"{source}: malformed placeholder {m.group(0)!r}")
-        key = name.group(1)
-        if values.get(key) is None:
-            missing.append(key)
-        else:
-            pieces.append(str(values[key]))
-        pos = m.end()
-    _check_literal(text[pos:], source)
-    pieces.append(text[pos:])
-    if missing:
-        raise TemplateError(f"{source}: no value for placeholder(s) {', '.join(sorted(set(missing)))}")
-    return "".join(pieces)
-
-
-def _check_literal(chunk: str, source: str) -> None:
-    if "{{" in chunk or "}}" in chunk:
-        raise TemplateError(f"{source}: unbalanced '{{{{' or '}}}}' near {chunk.strip()[:40]!r}")
-
-
-def expand_includes(name: str, templates_dir: Path = TEMPLATES_DIR, _stack: tuple[str, ...] = ()) -> str:
-    """The text of template ``name`` with every ``{{> file.md}}`` replaced by that file, recursively."""
-    if name in _stack:
-        raise TemplateError(f"include loop: {' -> '.join((*_stack, name))}")
-    if len(_stack) >= _MAX_INCLUDE_DEPTH:
-        raise TemplateError(f"includes nested deeper than {_MAX_INCLUDE_DEPTH}: {' -> '.join(_stack)}")
-    path = Path(templates_dir) / name
-    if Path(name).name != name or not path.is_file():
-        raise TemplateError(f"no card template {name!r} in {templates_dir}")
-    text = path.read_text(encoding="utf-8")
-
-    def include(m: re.Match) -> str:
-        inc = _INCLUDE_RE.fullmatch(m.group(1))
-        if inc is None:
-            return m.group(0)  # a placeholder: left for fill_placeholders
-        return expand_includes(inc.group(1), templates_dir, (*_stack, name)).rstrip("\n")
-
-    return _TAG_RE.sub(include, text)
-
-
-def render_template(name: str, values: Mapping[str, object], templates_dir: Path = TEMPLATES_DIR) -> str:
-    """Render template ``name`` of ``templates_dir`` with ``values`` (strict, see module docstring)."""
-    return fill_placeholders(expand_includes(name, templates_dir), values, source=name)
 
 
 # ----------------------------------------------------------------------------- reading the dataset
@@ -149,10 +87,6 @@ def load_dataset_meta(root: str | Path) -> tuple[dict, dict]:
         return read_json(paths.info), read_json(paths.pixelds_meta)
     except json.JSONDecodeError as exc:
         raise PixeldsError(f"{paths.root}: unreadable metadata ({exc})") from exc
-
-
-def _parquet_files(folder: Path) -> list[Path]:
-    return sorted(folder.glob("*/*.parquet"))
 
 
 def _folder_bytes(folder: Path) -> int:
@@ -183,8 +117,8 @@ def compute_stats(root: str | Path, info: dict, meta: dict) -> DatasetStats:
     import pyarrow.parquet as pq
 
     paths = DatasetPaths(Path(root))
-    ep_files = _parquet_files(paths.meta / "episodes")
-    data_files = _parquet_files(paths.data)
+    ep_files = parquet_files(paths.meta / "episodes")
+    data_files = parquet_files(paths.data)
     if not ep_files or not data_files:
         raise PixeldsError(f"{paths.root}: no episode or data parquet files")
     eps = pa.concat_tables(pq.read_table(f, columns=["episode_index", "length"]) for f in ep_files)
@@ -463,118 +397,9 @@ def card_marker(text: str) -> dict | None:
         return None
 
 
-# ----------------------------------------------------------------------------- the preview picture
-def _as_array(table, name: str, shape: tuple[int, ...]) -> np.ndarray:
-    """A fixed-shape array column as one numpy array (works with or without datasets' extension types)."""
-    import pyarrow as pa
-
-    col = table.column(name).combine_chunks()
-    if isinstance(col, pa.ExtensionArray):
-        col = col.storage
-    while (
-        pa.types.is_list(col.type)
-        or pa.types.is_fixed_size_list(col.type)
-        or pa.types.is_large_list(col.type)
-    ):
-        col = col.flatten()
-    return col.to_numpy(zero_copy_only=False).reshape((len(table), *shape))
-
-
-def read_episode(root: str | Path, info: dict, episode: int = 0) -> dict[str, np.ndarray]:
-    """The stored frames of one episode, frame-ordered: depth, action, state, tau_star, is_last, success."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    paths = DatasetPaths(Path(root))
-    eps = pa.concat_tables(
-        pq.read_table(f, columns=["episode_index", "data/chunk_index", "data/file_index"])
-        for f in _parquet_files(paths.meta / "episodes")
-    ).to_pylist()
-    row = next((r for r in eps if r["episode_index"] == episode), None)
-    if row is None:
-        raise PixeldsError(f"{paths.root} has no episode {episode}")
-    rel = info["data_path"].format(chunk_index=row["data/chunk_index"], file_index=row["data/file_index"])
-    cols = ["frame_index", "observation.depth", "action", "observation.state", "tau_star", "is_last"]
-    table = pq.read_table(
-        paths.root / rel, columns=[*cols, "next.success"], filters=[("episode_index", "==", episode)]
-    )
-    table = table.sort_by("frame_index")
-    depth_shape = tuple(info["features"]["observation.depth"]["shape"])
-    return {
-        "depth": _as_array(table, "observation.depth", depth_shape),
-        "action": _as_array(table, "action", (3,)),
-        "holding": table.column("observation.state").to_numpy() > 0.5,
-        "tau_star": table.column("tau_star").to_numpy(),
-        "is_last": table.column("is_last").to_numpy(zero_copy_only=False),
-        "success": table.column("next.success").to_numpy(zero_copy_only=False),
-    }
-
-
-def render_preview(root: str | Path, out: str | Path, info: dict, meta: dict, max_cols: int = 8) -> Path:
-    """Draw episode 0's heightmaps in a row (wrapping after ``max_cols``) with each frame's action.
-
-    Uses matplotlib's Agg canvas directly rather than pyplot, so rendering a card never changes the
-    process-wide matplotlib backend of a caller (a notebook, a training script).
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from pixelds.viz.episode import draw_action
-
-    ep = read_episode(root, info, 0)
-    n = len(ep["depth"])
-    cols = min(n, max_cols)
-    rows = math.ceil(n / cols)
-    vmax = max(0.05, float(ep["depth"].max()))
-    num_rotations = int(meta["env_config"]["num_rotations"])
-    fig = Figure(figsize=(2.1 * cols, 2.4 * rows + 0.4))
-    FigureCanvasAgg(fig)
-    for t in range(n):
-        ax = fig.add_subplot(rows, cols, t + 1)
-        ax.imshow(ep["depth"][t], cmap="viridis", vmin=0.0, vmax=vmax)
-        holding = bool(ep["holding"][t])
-        if ep["is_last"][t]:
-            what = "goal reached" if ep["success"][t] else "final state"
-        else:
-            draw_action(ax, ep["action"][t], num_rotations, holding)
-            r, c, rot = (int(v) for v in ep["action"][t])
-            what = f"{'place' if holding else 'pick'} ({r}, {c}, {rot})"
-        ax.set_title(f"t={t}  tau*={int(ep['tau_star'][t])}\n{what}", fontsize=8)
-        ax.set_xticks([])
-        ax.set_yticks([])
-    seed = meta["seeds"]["kept"][0] if meta["seeds"]["kept"] else "?"
-    fig.suptitle(
-        f"{meta['generation']['task']}: episode 0 (seed {seed}), heightmaps 0-{vmax:.2f} m", fontsize=9
-    )
-    fig.tight_layout()
-    out = Path(out)
-    with _atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png", dpi=80)
-    return out
-
-
 # ----------------------------------------------------------------------------- writing
-@contextlib.contextmanager
-def _atomic_path(path: Path) -> Iterator[Path]:
-    """A temporary sibling of ``path`` to write; renamed over ``path`` only if the block succeeds.
-
-    The temporary name starts with a dot and ends in ``.tmp-PID``, so a crash leaves nothing that
-    ``pixelds push`` would upload.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        yield tmp
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-
-
 def write_text_atomic(path: Path, text: str) -> None:
-    with _atomic_path(path) as tmp:
+    with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
 
 

@@ -86,6 +86,30 @@ def write_json_atomic(path: Path, obj) -> None:
     os.replace(tmp, path)
 
 
+@contextlib.contextmanager
+def atomic_path(path: Path) -> Iterator[Path]:
+    """A temporary sibling of ``path`` to write; renamed over ``path`` only if the block succeeds.
+
+    The temporary name starts with a dot and ends in ``.tmp-PID``, so a crash leaves nothing that
+    ``pixelds push`` would upload.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        yield tmp
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def parquet_files(folder: Path) -> list[Path]:
+    """The ``chunk-*/file-*.parquet`` files under ``folder`` (``data/``, ``meta/episodes/``), sorted."""
+    return sorted(folder.glob("*/*.parquet"))
+
+
 def read_json(path: Path):
     with open(path) as f:
         return json.load(f)

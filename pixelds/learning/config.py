@@ -98,6 +98,7 @@ class TrainConfig:
     name: str = "run"
     seed: int = 0
     device: str = "cpu"
+    threads: int | None = None  # torch CPU threads (None: torch's default; sweeps set 1 per parallel run)
     task: str = "block_stacking"
     env: dict = field(default_factory=dict)  # EnvConfig options
     network: dict = field(default_factory=lambda: {"arch": "unet"})  # NetworkConfig fields

@@ -91,6 +91,9 @@ class Trainer:
         self.state = TrainerState()
         self.rng = np.random.default_rng(cfg.seed)
         torch.manual_seed(cfg.seed)
+        if cfg.threads is not None:
+            # Several torch processes on few cores stall each other's spinning worker threads.
+            torch.set_num_threads(cfg.threads)
         self._loss_log: list[dict] = []
         self._pending_row: dict = {}
 

@@ -1,0 +1,139 @@
+"""Reading a dataset's stored feature columns back into the arrays ``pixelds generate`` produced.
+
+:func:`pixelds.data.validate.validate` and the HDF5 export both need the frames exactly as they were
+generated: a content digest is over dtype, shape and bytes, so a column is only accepted when every
+list level matches the schema's shape and the leaf type is the schema's dtype exactly. Everything is
+read with pyarrow; heightmaps are streamed in record batches, so memory stays bounded for any dataset
+size.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pixelds.data.features import feature_table
+
+LEROBOT_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+BIG_FEATURE = 16  # elements per frame above which a feature is only read by the streaming passes
+BATCH_ROWS = 1024  # rows per record batch in the streaming passes (~33 MB of 90 x 90 heightmaps)
+
+
+def _arrow_value_type(dtype: str):
+    import pyarrow as pa
+
+    return {"float32": pa.float32(), "int64": pa.int64(), "bool": pa.bool_()}[dtype]
+
+
+def column_to_numpy(column: Any, dtype: str, shape: tuple[int, ...]) -> np.ndarray:
+    """A stored feature column as a ``(rows, *shape)`` array of ``dtype``; ValueError if it is not one.
+
+    Scalar ``(1,)`` features are stored as plain columns, vectors as fixed-size lists and 2-D arrays as
+    nested lists (``datasets``' Array2D extension type when ``datasets`` is imported). Every list level
+    is checked against the schema's shape and the leaf type must be ``dtype`` exactly, so a digest
+    computed from the result is over the very bytes that were generated.
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if isinstance(column, pa.ChunkedArray):
+        if column.num_chunks == 1:
+            column = column.chunk(0)
+        else:  # one chunk per row group, and merged files hold one row group per episode
+            chunks = column.chunks
+            if chunks and isinstance(chunks[0], pa.ExtensionArray):
+                chunks = [c.storage for c in chunks]
+            if not chunks:
+                return np.zeros((0, *shape), dtype=dtype)
+            column = pa.concat_arrays(chunks)
+    if isinstance(column, pa.ExtensionArray):
+        column = column.storage
+    rows = len(column)
+    arr = column
+    dims = list(shape)
+    level = 0
+    while (
+        pa.types.is_list(arr.type)
+        or pa.types.is_large_list(arr.type)
+        or pa.types.is_fixed_size_list(arr.type)
+    ):
+        if arr.null_count:
+            raise ValueError(f"{arr.null_count} null lists")
+        if level >= len(dims):
+            raise ValueError(f"stored with more nesting than the schema shape {tuple(shape)}")
+        lengths = pc.list_value_length(arr).to_numpy(zero_copy_only=False)
+        if len(lengths) and not np.all(lengths == dims[level]):
+            raise ValueError(
+                f"stored lists of length {int(lengths.min())}..{int(lengths.max())}, want {dims}"
+            )
+        arr = arr.flatten()
+        level += 1
+    if level != len(dims) and not (level == 0 and tuple(shape) == (1,)):
+        raise ValueError(f"stored with {level} list levels, schema shape is {tuple(shape)}")
+    want = _arrow_value_type(dtype)
+    if arr.type != want:
+        raise ValueError(f"stored as {arr.type}, schema says {dtype}")
+    if arr.null_count:
+        raise ValueError(f"{arr.null_count} null values")
+    values = arr.to_numpy(zero_copy_only=False)
+    if values.size != rows * int(np.prod(shape)):
+        raise ValueError(f"{values.size} values for {rows} rows of shape {tuple(shape)}")
+    return np.ascontiguousarray(values.astype(dtype, copy=False).reshape((rows, *shape)))
+
+
+def schema_shapes(pixels: int, in_hand: int) -> dict[str, tuple[str, tuple[int, ...]]]:
+    """Feature name -> (numpy dtype, per-frame shape), as in ``EpisodeRecord.frames``.
+
+    Digests are over dtype, shape and bytes, so the stored columns must be rebuilt exactly like this.
+    """
+    return {name: (d, tuple(s)) for name, (d, s, _, _) in feature_table(pixels, in_hand).items()}
+
+
+def iter_episode_frames(
+    files: list[Path], shapes: dict[str, tuple[str, tuple[int, ...]]], batch_rows: int = BATCH_ROWS
+) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+    """Yield ``(episode_index, frames)`` for each run of rows of one episode, in storage order.
+
+    ``frames`` maps every name in ``shapes`` to a ``(n, *shape)`` array, the way
+    ``EpisodeRecord.frames`` holds them. Rows are read in record batches (an episode may span batches
+    and files), so memory stays at a batch plus one episode. An episode whose rows are not contiguous
+    comes out more than once; callers treat that as damage.
+    """
+    import pyarrow.parquet as pq
+
+    names = list(shapes)
+    carry: dict[str, list[np.ndarray]] | None = None
+    carry_ep = -1
+
+    def flush() -> tuple[int, dict[str, np.ndarray]]:
+        assert carry is not None
+        return carry_ep, {n: (p[0] if len(p) == 1 else np.concatenate(p)) for n, p in carry.items()}
+
+    for path in files:
+        pf = pq.ParquetFile(path)
+        for batch in pf.iter_batches(batch_size=batch_rows, columns=[*names, "episode_index"]):
+            if batch.num_rows == 0:
+                continue
+            ep = batch.column("episode_index").to_numpy(zero_copy_only=False)
+            arrays = {}
+            for n in names:
+                try:
+                    arrays[n] = column_to_numpy(batch.column(n), *shapes[n])
+                except ValueError as exc:
+                    raise ValueError(f"{path.name}: column {n!r}: {exc}") from exc
+            starts = np.flatnonzero(np.r_[True, ep[1:] != ep[:-1]])
+            ends = np.r_[starts[1:], len(ep)]
+            for lo, hi in zip(starts.tolist(), ends.tolist(), strict=True):
+                e = int(ep[lo])
+                if carry is not None and e == carry_ep:
+                    for n in names:
+                        carry[n].append(arrays[n][lo:hi])
+                    continue
+                if carry is not None:
+                    yield flush()
+                carry, carry_ep = {n: [arrays[n][lo:hi]] for n in names}, e
+    if carry is not None:
+        yield flush()
