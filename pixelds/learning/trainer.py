@@ -95,7 +95,6 @@ class Trainer:
             # Several torch processes on few cores stall each other's spinning worker threads.
             torch.set_num_threads(cfg.threads)
         self._loss_log: list[dict] = []
-        self._pending_row: dict = {}
 
     # ------------------------------------------------------------------ setup
     def _datasets(self) -> list[str]:
@@ -350,13 +349,13 @@ class Trainer:
                     ep["rewards"].append(float(r))
                     ep["expert"].append(bool(e))
                     if term or trunc:
-                        self._finish_episode(buf, episodes.pop(i), bool(term), eps, successes, wall0)
+                        row = self._finish_episode(buf, episodes.pop(i), bool(term), eps, successes, wall0)
                         idle.append(i)
                         bar.update(1)
                         bar.set_postfix(
                             success=f"{np.mean(successes[-50:]):.2f}", eps=f"{eps:.2f}", refresh=False
                         )
-                        self._maybe_eval_and_checkpoint(net, target, opt, buf)
+                        self._log_eval_and_checkpoint(row, net, target, opt, buf)
                 pending_updates += on.updates_per_step * len(active)
                 while pending_updates >= 1 and len(buf) > 0:
                     self._loss_log.append(self._update(net, target, opt, buf, self.algo))
@@ -367,7 +366,8 @@ class Trainer:
 
     def _finish_episode(
         self, buf, ep: dict, terminal: bool, eps: float, successes: list, wall0: float
-    ) -> None:
+    ) -> dict:
+        """Store a finished episode in the buffer; its metrics row."""
         on = self.cfg.online
         infos = ep["info"]
         known = on.expert_access
@@ -398,11 +398,10 @@ class Trainer:
             **self._drain_losses(),
             "wall_s": time.perf_counter() + wall0,
         }
-        self._pending_row = row
+        return row
 
-    def _maybe_eval_and_checkpoint(self, net, target, opt, buf) -> None:
+    def _log_eval_and_checkpoint(self, row: dict, net, target, opt, buf) -> None:
         cfg, s = self.cfg, self.state
-        row = self._pending_row
         if cfg.eval.every > 0 and s.episode % cfg.eval.every == 0:
             summary = self.evaluate(net, cfg.eval.episodes)
             row.update(eval_success=summary["pc_success"] / 100.0, eval_episodes=summary["n_episodes"])
