@@ -305,6 +305,23 @@ def test_heights_are_normalised_inside_the_network():
 # --- checkpoints ----------------------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("arch", ["unet", "fcn_dynamic_pyramid"])
+def test_convolutions_run_channels_last_also_after_loading(arch, tmp_path: Path):
+    # The inputs have one channel, so only channels-last *weights* make oneDNN/cuDNN run NHWC; a
+    # channels-last input alone is silently ignored (measured: ~25% slower convolutions).
+    net = build_network(small(arch))
+    loaded = load_network(save_network(net, tmp_path / "ckpt"))
+    for model in (net, loaded):
+        first = next(m for m in model.pick.modules() if isinstance(m, torch.nn.Conv2d))
+        maps: list[torch.Tensor] = []
+        handle = first.register_forward_hook(lambda _m, _i, out, seen=maps: seen.append(out))
+        with torch.no_grad():
+            model.q_all(*make_states(2, 32))
+        handle.remove()
+        assert maps and maps[0].is_contiguous(memory_format=torch.channels_last)
+        assert not maps[0].is_contiguous()
+
+
 @pytest.mark.parametrize("arch", ["unet", "fcn_inhand_global", "fcn_dynamic_pyramid"])
 def test_save_load_round_trip_gives_identical_outputs(arch, tmp_path: Path):
     torch.manual_seed(0)

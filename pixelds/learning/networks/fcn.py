@@ -50,6 +50,10 @@ class FCNPrimitive(PrimitiveQNet):
         else:
             self.head = ExpandedFeatureHead(self.padded, hand, use_global=head_kind == "expand_global")
         self.register_buffer("angles", rotation_angles(config.num_rotations), persistent=False)
+        # Channels-last conv weights make oneDNN (CPU) and cuDNN run every conv in NHWC, which is faster
+        # for these 32-channel maps. It has to be the weights: the input has one channel, so its layout
+        # alone cannot ask for NHWC and every conv would silently stay NCHW.
+        self.to(memory_format=torch.channels_last)
 
     def forward(
         self, depth: torch.Tensor, in_hand: torch.Tensor | None, rot_idx: torch.Tensor | None
@@ -81,10 +85,7 @@ class FCNPrimitive(PrimitiveQNet):
         self, images: torch.Tensor, hand: torch.Tensor | None, thetas: torch.Tensor
     ) -> torch.Tensor:
         """Padded maps (N, 1, P, P), yaws (N,) -> Q maps rotated back to the heightmap frame (N, 1, P, P)."""
-        # Channels-last maps run the convolutions noticeably faster on CPU (oneDNN) and on GPU (cuDNN);
-        # the result is the same function, only the memory layout differs.
-        rotated = rotate_batch(images, thetas).contiguous(memory_format=torch.channels_last)
-        scene = self.scene_encoder(rotated)
+        scene = self.scene_encoder(rotate_batch(images, thetas))
         return rotate_batch(self.head(scene, hand), -thetas)
 
 
