@@ -90,7 +90,8 @@ def results_table(groups: dict[str, list[RunResult]]) -> list[dict]:
         per_seed = [f["pc_success"] for f in finals]
         expert = [f["expert"]["pc_success"] for f in finals if isinstance(f.get("expert"), dict)]
         table.append({
-            "name": name, "seeds": len(runs), "episodes": n, "success": k / n if n else float("nan"),
+            "name": name, "seeds": len(runs), "finished": len(finals), "episodes": n,
+            "success": k / n if n else float("nan"),
             "ci95": (lo, hi), "per_seed": per_seed,
             "online_episodes": max(int(r.episodes.max(initial=0)) for r in runs),
             "expert": float(np.mean(expert)) / 100 if expert else None,
@@ -106,10 +107,16 @@ def format_table(table: list[dict]) -> str:
     for t in table:
         per = ", ".join(f"{p:.0f}%" for p in t["per_seed"])
         exp = f"{t['expert']:.0%}" if t["expert"] is not None else "-"
-        lines.append(
-            f"| {t['name']} | {t['seeds']} | {t['online_episodes']} | {t['success']:.1%} "
-            f"({t['episodes']} episodes) | {t['ci95'][0]:.1%}-{t['ci95'][1]:.1%} | {per} | {exp} |"
-        )
+        # Unfinished runs (killed, still going) have curves but no final evaluation: say so.
+        seeds = str(t["seeds"])
+        if t["finished"] != t["seeds"]:
+            seeds = f"{t['finished']} of {t['seeds']} finished"
+        if t["episodes"]:
+            success = f"{t['success']:.1%} ({t['episodes']} episodes)"
+            ci = f"{t['ci95'][0]:.1%}-{t['ci95'][1]:.1%}"
+        else:
+            success, ci = "- (no final evaluation yet)", "-"
+        lines.append(f"| {t['name']} | {seeds} | {t['online_episodes']} | {success} | {ci} | {per} | {exp} |")
     return "\n".join(lines)
 
 
