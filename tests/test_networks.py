@@ -308,7 +308,7 @@ def test_heights_are_normalised_inside_the_network():
 @pytest.mark.parametrize("arch", ["unet", "fcn_dynamic_pyramid"])
 def test_convolutions_run_channels_last_also_after_loading(arch, tmp_path: Path):
     # The inputs have one channel, so only channels-last *weights* make oneDNN/cuDNN run NHWC; a
-    # channels-last input alone is silently ignored (measured: ~25% slower convolutions).
+    # channels-last input alone is silently ignored (measured: networks 10-25% slower).
     net = build_network(small(arch))
     loaded = load_network(save_network(net, tmp_path / "ckpt"))
     for model in (net, loaded):

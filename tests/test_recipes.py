@@ -111,7 +111,7 @@ def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
     # A killed run has a curve but no final evaluation; the table must say so, not print nan.
     for info in out.glob("b/seed-*/eval_info.json"):
         info.unlink()
-        assert main(["plot", str(out), "--out", str(png)]) == 0
+    assert main(["plot", str(out), "--out", str(png)]) == 0
     table = png.with_suffix(".md").read_text()
     assert "| tiny-b | 0 of 2 finished |" in table and "no final evaluation yet" in table
     assert "nan" not in table and "| tiny-a | 2 |" in table

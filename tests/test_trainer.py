@@ -157,6 +157,9 @@ def test_run_folder_of_another_config_is_refused(dataset, tmp_path):
     train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
     with pytest.raises(PixeldsError, match="already exists"):
         train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
+    # threads only says how the run executes: a resume with another value is the same run.
+    threads = _cfg(dataset, **{"pretrain.updates": 2, "eval.final_episodes": 0, "threads": 1})
+    train(from_dict(TrainConfig, threads), tmp_path / "run", resume=True, progress=False)
     other = _cfg(dataset, **{"pretrain.updates": 3, "eval.final_episodes": 0})
     with pytest.raises(PixeldsError, match="belongs to another config"):
         train(from_dict(TrainConfig, other), tmp_path / "run", resume=True, progress=False)

@@ -31,6 +31,14 @@ import yaml
 from pixelds.errors import PixeldsError
 from pixelds.typed_config import to_dict
 
+# How a run executes, not what it computes: a resume may change these (e.g. fewer threads on a busy box).
+EXECUTION_KEYS = ("threads",)
+
+
+def _identity(config: dict) -> dict:
+    return {k: v for k, v in config.items() if k not in EXECUTION_KEYS}
+
+
 METRIC_FIELDS = [
     "phase", "episode", "env_steps", "updates", "seed", "train_success", "return", "length", "eps",
     "loss", "loss_td", "loss_qstar", "loss_ce", "loss_dqfd", "loss_sdqfd", "q_mean",
@@ -61,7 +69,7 @@ class RunDir:
         if self.config_path.is_file():
             if not resume:
                 raise PixeldsError(f"run folder {self.root} already exists; pass --resume or choose another")
-            if yaml.safe_load(self.config_path.read_text()) != yaml.safe_load(resolved):
+            if _identity(yaml.safe_load(self.config_path.read_text())) != _identity(yaml.safe_load(resolved)):
                 raise PixeldsError(f"run folder {self.root} belongs to another config; choose another folder")
             return
         if self.root.exists() and any(self.root.iterdir()):

@@ -46,6 +46,10 @@ class PixelQNetwork(nn.Module):
         self.config = config
         self.pick = pick
         self.place = place
+        # Channels-last conv weights make oneDNN (CPU) and cuDNN run every conv in NHWC, 10-25% faster
+        # here. It has to be the weights: the inputs have one channel, so their layout alone cannot select
+        # NHWC and every conv would silently stay NCHW. ``.to(device)`` and ``load_state_dict`` keep it.
+        self.to(memory_format=torch.channels_last)
 
     @property
     def arch(self) -> str:

@@ -50,10 +50,6 @@ class FCNPrimitive(PrimitiveQNet):
         else:
             self.head = ExpandedFeatureHead(self.padded, hand, use_global=head_kind == "expand_global")
         self.register_buffer("angles", rotation_angles(config.num_rotations), persistent=False)
-        # Channels-last conv weights make oneDNN (CPU) and cuDNN run every conv in NHWC, which is faster
-        # for these 32-channel maps. It has to be the weights: the input has one channel, so its layout
-        # alone cannot ask for NHWC and every conv would silently stay NCHW.
-        self.to(memory_format=torch.channels_last)
 
     def forward(
         self, depth: torch.Tensor, in_hand: torch.Tensor | None, rot_idx: torch.Tensor | None

@@ -88,9 +88,6 @@ class UNetPrimitive(PrimitiveQNet):
             # Start near the identity FiLM (scale 1, shift 0) without zeroing it, so gradients reach
             # the conditioning path from the first step.
             self.cond[-1].weight.mul_(0.1)
-        # Channels-last conv weights make oneDNN (CPU) and cuDNN run every conv in NHWC. It has to be the
-        # weights: the input has one channel, so its layout alone cannot select NHWC.
-        self.to(memory_format=torch.channels_last)
 
     def forward(
         self, depth: torch.Tensor, in_hand: torch.Tensor | None, rot_idx: torch.Tensor | None
