@@ -3,7 +3,7 @@
 ::
 
     RUN/
-      config.yaml            the resolved training config; a resume must match it
+      config.yaml            the resolved training config; a resume must match it (except threads)
       metrics.csv            one row per online episode (and per logging interval of pretraining)
       eval_info.json         final held-out evaluation
       checkpoints/LATEST     name of the newest complete checkpoint
