@@ -10,8 +10,11 @@ path against a Python loop over rotations, timed alternately so that load drifts
     python scripts/bench_networks.py --device cpu --repeats 3
     python scripts/bench_networks.py --device cuda --repeats 10 --amp
 
-Cells are the best of ``--repeats`` runs by default (``--stat median`` for the median): on a shared
-machine the minimum is the stable estimate of the uncontended time. The "others %" column is the share
+Greedy cells are steady state (``--greedy-warmup`` untimed calls first): an agent selects thousands of
+actions, and networks (c)/(d) pack their big kernel-decoder weight once the same weights come twice
+(pixelds/learning/networks/packed_linear.py). Cells are the best of ``--repeats`` runs by default
+(``--stat median`` for the median): on a shared machine the minimum is the stable estimate of the
+uncontended time. The "others %" column is the share
 of all CPUs used by *other* processes while a row was measured (from /proc/stat); on a shared 2-core
 machine anything above a few percent makes CPU timings noisy, because torch's worker threads then
 wait for each other.
@@ -168,7 +171,13 @@ def main() -> None:
     parser.add_argument(
         "--stat", choices=["min", "median"], default="min", help="best-of-repeats (robust to load) or median"
     )
-    parser.add_argument("--warmup", type=int, default=1, help="untimed runs before each cell")
+    parser.add_argument("--warmup", type=int, default=1, help="untimed runs before each update cell")
+    parser.add_argument(
+        "--greedy-warmup",
+        type=int,
+        default=5,
+        help="untimed greedy calls first (the first calls grow the heap; (c) and (d) pack their FC weight)",
+    )
     parser.add_argument("--archs", nargs="+", default=list(ARCHITECTURES), choices=list(ARCHITECTURES))
     parser.add_argument("--pixels", type=int, default=90)
     parser.add_argument("--rotations", type=int, default=8)
@@ -209,7 +218,12 @@ def main() -> None:
         for b in args.batch_sizes:
             for loss in ("ce", "huber"):
                 steps[f"{b}{loss}"] = update_step(net, b, loss, device, args.amp)
-        ms = {k: timed({k: fn}, device, args.repeats, args.warmup, args.stat)[k] for k, fn in steps.items()}
+        ms = {
+            k: timed(
+                {k: fn}, device, args.repeats, args.greedy_warmup if k == "greedy" else args.warmup, args.stat
+            )[k]
+            for k, fn in steps.items()
+        }
         row = [arch, f"{net.num_parameters() / 1e6:.2f}M", f"{ms.pop('greedy'):.1f}"]
         row += [f"{v:.0f}" for v in ms.values()] + [load.share()]
         rows.append(row)
@@ -226,13 +240,13 @@ def main() -> None:
                                       rotation_mode=mode), device, args)
             for mode in ("batched", "loop")
         }  # fmt: skip
-        for what, make in (
-            ("greedy (1 state)", lambda n: greedy_step(n, device, args.amp)),
-            (f"B{batch} CE update", lambda n: update_step(n, batch, "ce", device, args.amp)),
+        for what, make, warmup in (
+            ("greedy (1 state)", lambda n: greedy_step(n, device, args.amp), args.greedy_warmup),
+            (f"B{batch} CE update", lambda n: update_step(n, batch, "ce", device, args.amp), args.warmup),
         ):
             load.start()
             ms = timed(
-                {mode: make(net) for mode, net in nets.items()}, device, args.repeats, args.warmup, args.stat
+                {mode: make(net) for mode, net in nets.items()}, device, args.repeats, warmup, args.stat
             )
             b, lp = ms["batched"], ms["loop"]
             print(

@@ -205,9 +205,10 @@ def test_pick_ignores_in_hand_and_place_uses_it(arch):
     depth, in_hand, _ = make_states(2, 32)
     other = torch.zeros_like(in_hand)
     other[:, 6:18, 6:18] = 0.06
-    with torch.no_grad():
-        pick = [net.q_all(depth, h, torch.zeros(2)) for h in (in_hand, other)]
-        place = [net.q_all(depth, h, torch.ones(2)) for h in (in_hand, other)]
+    # Grad mode keeps every call on the plain product (no packed weight, see packed_linear.py), so the
+    # comparison can be exact.
+    pick = [net.q_all(depth, h, torch.zeros(2)) for h in (in_hand, other)]
+    place = [net.q_all(depth, h, torch.ones(2)) for h in (in_hand, other)]
     assert torch.equal(pick[0], pick[1])
     assert (place[0] - place[1]).abs().max() > 1e-6
     assert (pick[0] - place[0]).abs().max() > 1e-6  # separate networks

@@ -20,6 +20,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .packed_linear import PackedInferenceLinear
+
 SCENE_CHANNELS = 32  # channels of the scene feature map handed to every head
 KERNEL_HIDDEN = 1024  # first FC layer of the kernel decoder
 # The thesis text says the kernel vector has "1065 = 32 x 32 + 32" units and also "1056 hidden units";
@@ -114,7 +116,8 @@ class KernelDecoder(nn.Module):
         super().__init__()
         self.reduce = SceneReducer()
         self.fc = nn.Sequential(
-            nn.Linear(SceneReducer.features(padded) + hand_features, KERNEL_HIDDEN),
+            # Few rows (R rotations of one state) at action selection: see packed_linear.py for why.
+            PackedInferenceLinear(SceneReducer.features(padded) + hand_features, KERNEL_HIDDEN),
             nn.ReLU(inplace=True),
             nn.Linear(KERNEL_HIDDEN, KERNEL_SIZE),
         )
