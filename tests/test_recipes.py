@@ -95,7 +95,7 @@ def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
         "datasets": [{"path": str(tmp_path / "ds"), "generate": {"episodes": 4, "workers": 1}}],
         "pretrain": {"updates": 3}, "online": {"episodes": 2, "workers": 0},
         "eval": {"every": 1, "episodes": 2, "final_episodes": 2},
-        "variants": [{"name": "a"}, {"name": "b", "overrides": ["algo.lr=1e-4"]}],
+        "variants": [{"name": "a"}, {"name": "b", "overrides": ["algo.lr=1e-4", "eval.valid_episodes=1"]}],
     })  # fmt: skip
     out = tmp_path / "sweep"
     assert main(["sweep", str(recipe), "--out", str(out), "--parallel", "2"]) == 0
@@ -108,6 +108,8 @@ def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
     assert png.stat().st_size > 5000
     table = png.with_suffix(".md").read_text()
     assert "tiny-a" in table and "tiny-b" in table and "| 2 |" in table
+    rows = {line.split("|")[1].strip(): line for line in table.splitlines() if line.startswith("| tiny")}
+    assert "(last " in rows["tiny-b"] and "(last " not in rows["tiny-a"]  # b reports its selected network
     # A killed run has a curve but no final evaluation; the table must say so, not print nan.
     for info in out.glob("b/seed-*/eval_info.json"):
         info.unlink()

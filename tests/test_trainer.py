@@ -163,3 +163,53 @@ def test_run_folder_of_another_config_is_refused(dataset, tmp_path):
     other = _cfg(dataset, **{"pretrain.updates": 3, "eval.final_episodes": 0})
     with pytest.raises(PixeldsError, match="belongs to another config"):
         train(from_dict(TrainConfig, other), tmp_path / "run", resume=True, progress=False)
+
+
+def test_selection_reports_the_best_network_on_selection_seeds(dataset, tmp_path, monkeypatch):
+    import json
+
+    import torch
+
+    from pixelds.cli.eval import find_network
+    from pixelds.learning.networks import load_network
+    from pixelds.typed_config import ConfigError
+
+    cfg = from_dict(
+        TrainConfig,
+        _cfg(dataset, **{"algo.name": "adet_qstar", "pretrain.updates": 5, "online.episodes": 4,
+                         "online.workers": 0, "eval.every": 2, "eval.episodes": 1, "eval.final_episodes": 2,
+                         "eval.valid_episodes": 1, "checkpoint_every": 2}),
+    )  # fmt: skip
+    # Scripted selection scores (after pretraining, episode 2, episode 4) make the choice known; the
+    # test-seed evaluations stay real.
+    scores, scored = iter([50.0, 100.0, 50.0]), {}
+    real = Trainer.evaluate
+
+    def evaluate(self, net, episodes, policy=None, seed_start=None):
+        if seed_start == cfg.eval.valid_seed_start:
+            scored[self.state.episode] = {k: v.clone() for k, v in net.state_dict().items()}
+            return {"pc_success": next(scores), "n_episodes": episodes}
+        return real(self, net, episodes, policy, seed_start)
+
+    monkeypatch.setattr(Trainer, "evaluate", evaluate)
+    run = tmp_path / "run"
+    result = train(cfg, run, progress=False)
+    sel = result["selection"]
+    assert sel["episode"] == 2 and sel["valid_success"] == 1.0 and sorted(scored) == [0, 2, 4]
+    assert result["checkpoint"].endswith("/best") and 0 <= sel["last_pc_success"] <= 100
+    best = load_network(find_network(run)).state_dict()
+    assert all(torch.equal(best[k], v) for k, v in scored[2].items())
+    assert not all(torch.equal(best[k], v) for k, v in scored[4].items())  # online updates changed it
+    import csv
+
+    rows = [r for r in csv.DictReader((run / "metrics.csv").open()) if r["valid_success"] != ""]
+    assert [float(r["valid_success"]) for r in rows] == [0.5, 1.0, 0.5]
+    # A resumed (finished) run reports the same selected network.
+    again = Trainer(cfg, run, resume=True, progress=False).train()
+    assert again["selection"]["episode"] == 2 and json.loads((run / "eval_info.json").read_text())["resumed"]
+
+    with pytest.raises(ConfigError, match="eval.every > 0"):
+        from_dict(TrainConfig, _cfg(dataset, **{"eval.valid_episodes": 5}))
+    with pytest.raises(ConfigError, match="apart from the test seeds"):
+        from_dict(TrainConfig, _cfg(dataset, **{"eval.every": 5, "eval.valid_episodes": 5,
+                                                "eval.valid_seed_start": 1_000_000_010}))  # fmt: skip

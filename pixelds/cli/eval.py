@@ -35,16 +35,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def find_network(path: Path) -> Path:
-    """The network folder inside a run, a checkpoint, or the folder itself."""
+    """The network folder inside a run, a checkpoint, or the folder itself.
+
+    For a run or a checkpoint that selected a network on the selection seeds (``best/``) it is that one,
+    the network the run reports; ``CHECKPOINT/network`` names the last one.
+    """
     from pixelds.learning.run_dir import RunDir
 
     if (path / "config.json").is_file() and (path / "model.safetensors").is_file():
         return path
-    if (path / "network/config.json").is_file():
-        return path / "network"
-    latest = RunDir(path).latest_checkpoint()
+    latest = path if (path / "network/config.json").is_file() else RunDir(path).latest_checkpoint()
     if latest is not None:
-        return latest / "network"
+        return latest / "best" if (latest / "best/config.json").is_file() else latest / "network"
     raise ValueError(f"{path}: no network checkpoint here (expected config.json + model.safetensors)")
 
 

@@ -34,4 +34,11 @@ def run(args: argparse.Namespace) -> int:
         f"{result['state']['episode']} online episodes, {result['state']['updates']} updates, "
         f"{result['wall_s'] / 60:.1f} min"
     )
+    sel = result.get("selection")
+    if sel:
+        print(
+            f"  reported: the best network on {sel['valid_episodes']} selection seeds "
+            f"({100 * sel['valid_success']:.0f}% after online episode {sel['episode']}); "
+            f"the last network scored {sel['last_pc_success']:.1f}%"
+        )
     return 0

@@ -3,6 +3,9 @@
 * Dataset (training and validation) seeds: ``0 <= seed < EVAL_SEED_START``.
 * Evaluation seeds: ``EVAL_SEED_START <= seed < SEED_LIMIT``. ``pixelds generate`` refuses them and
   ``pixelds eval`` refuses anything else, so a policy is never scored on an episode it was trained on.
+* Selection seeds (``SELECTION_SEED_START`` on, inside the evaluation range, far from the test seeds
+  that evaluations start at): a trainer with ``eval.valid_episodes`` scores its networks on them to pick
+  the one it reports, so the test seeds stay unseen by that choice.
 * Inside a dataset, an episode is in the validation split when ``seed % VALID_MODULUS ==
   VALID_REMAINDER`` (10% of seeds); the rule is written into the dataset's ``meta/pixelds.json`` and
   stays the same however the dataset is extended.
@@ -12,6 +15,7 @@ from __future__ import annotations
 
 EVAL_SEED_START = 1_000_000_000
 SEED_LIMIT = 2**31 - 1
+SELECTION_SEED_START = 1_500_000_000
 VALID_MODULUS = 10
 VALID_REMAINDER = 9
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from pixelds.data.seeds import EVAL_SEED_START
+from pixelds.data.seeds import EVAL_SEED_START, SELECTION_SEED_START
 from pixelds.env.config import EnvConfig
 from pixelds.learning.networks import NetworkConfig
 from pixelds.typed_config import ConfigError
@@ -83,6 +83,10 @@ class EvalSection:
     episodes: int = 20
     final_episodes: int = 100
     seed_start: int = EVAL_SEED_START
+    # > 0: at every evaluation also score the network on this many selection seeds, keep the best one,
+    # and report (and test on seed_start...) that network instead of the last (the last is reported too).
+    valid_episodes: int = 0
+    valid_seed_start: int = SELECTION_SEED_START
 
 
 @dataclass(frozen=True)
@@ -147,6 +151,21 @@ class TrainConfig:
         for i, ds in enumerate(self.datasets):
             if not ds.path:
                 raise ConfigError(f"datasets[{i}].path: required")
+        ev = self.eval
+        if ev.valid_episodes > 0:
+            if ev.every <= 0:
+                raise ConfigError(
+                    "eval.valid_episodes: needs eval.every > 0 (the points where networks are scored)"
+                )
+            test_stop = ev.seed_start + max(ev.episodes, ev.final_episodes)
+            valid_stop = ev.valid_seed_start + ev.valid_episodes
+            overlap = ev.valid_seed_start < test_stop and ev.seed_start < valid_stop
+            if ev.valid_seed_start < EVAL_SEED_START or overlap:
+                raise ConfigError(
+                    f"eval.valid_seed_start: selection seeds [{ev.valid_seed_start}, {valid_stop}) must be "
+                    f"held-out seeds (>= {EVAL_SEED_START}) apart from the test seeds "
+                    f"[{ev.seed_start}, {test_stop})"
+                )
 
     def env_config(self) -> EnvConfig:
         return EnvConfig.from_kwargs(**self.env)

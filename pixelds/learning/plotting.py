@@ -88,11 +88,13 @@ def results_table(groups: dict[str, list[RunResult]]) -> list[dict]:
         k = sum(sum(e["success"] for e in f["episodes"]) for f in finals)
         lo, hi = wilson(k, n)
         per_seed = [f["pc_success"] for f in finals]
+        # Runs that report their best network on the selection seeds also give the last one's score.
+        last = [f["selection"]["last_pc_success"] if f.get("selection") else None for f in finals]
         expert = [f["expert"]["pc_success"] for f in finals if isinstance(f.get("expert"), dict)]
         table.append({
             "name": name, "seeds": len(runs), "finished": len(finals), "episodes": n,
             "success": k / n if n else float("nan"),
-            "ci95": (lo, hi), "per_seed": per_seed,
+            "ci95": (lo, hi), "per_seed": per_seed, "last_per_seed": last,
             "online_episodes": max(int(r.episodes.max(initial=0)) for r in runs),
             "expert": float(np.mean(expert)) / 100 if expert else None,
         })  # fmt: skip
@@ -105,7 +107,11 @@ def format_table(table: list[dict]) -> str:
         "|---|---|---|---|---|---|---|",
     ]
     for t in table:
-        per = ", ".join(f"{p:.0f}%" for p in t["per_seed"])
+        last = t.get("last_per_seed") or [None] * len(t["per_seed"])
+        per = ", ".join(
+            f"{p:.0f}%" + ("" if q is None else f" (last {q:.0f}%)")
+            for p, q in zip(t["per_seed"], last, strict=True)
+        )
         exp = f"{t['expert']:.0%}" if t["expert"] is not None else "-"
         # Unfinished runs (killed, still going) have curves but no final evaluation: say so.
         seeds = str(t["seeds"])

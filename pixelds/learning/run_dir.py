@@ -9,6 +9,7 @@
       checkpoints/LATEST     name of the newest complete checkpoint
       checkpoints/ckpt-<updates>-<episode>/
         network/ target/     safetensors + config.json (pixelds.learning.networks format)
+        best/                the best network on the selection seeds so far (eval.valid_episodes > 0)
         optim.pt             optimizer and RNG states
         state.json           counters (phase, episode, env steps, updates, next seed)
         buffer.npz           replay buffer (only with save_buffer: true)
@@ -42,7 +43,7 @@ def _identity(config: dict) -> dict:
 METRIC_FIELDS = [
     "phase", "episode", "env_steps", "updates", "seed", "train_success", "return", "length", "eps",
     "loss", "loss_td", "loss_qstar", "loss_ce", "loss_dqfd", "loss_sdqfd", "q_mean",
-    "eval_success", "eval_episodes", "wall_s",
+    "eval_success", "eval_episodes", "valid_success", "wall_s",
 ]  # fmt: skip
 KEEP_CHECKPOINTS = 2
 

@@ -44,6 +44,8 @@ class TrainerState:
     env_steps: int = 0
     updates: int = 0  # all gradient updates (pretrain + online)
     wall_s: float = 0.0
+    best_valid: float | None = None  # best success on the selection seeds so far (eval.valid_episodes)
+    best_episode: int | None = None  # online episode after which that network was scored
 
 
 def _looks_like_repo_id(text: str) -> bool:
@@ -95,6 +97,7 @@ class Trainer:
             # Several torch processes on few cores stall each other's spinning worker threads.
             torch.set_num_threads(cfg.threads)
         self._loss_log: list[dict] = []
+        self._best_net = None  # copy of the best network on the selection seeds (eval.valid_episodes)
 
     # ------------------------------------------------------------------ setup
     def _datasets(self) -> list[str]:
@@ -177,14 +180,16 @@ class Trainer:
         s = self.state
         name = f"ckpt-{s.updates:09d}-{s.episode:07d}"
 
+        env = dict(self.cfg.env)
+
         def write(folder: Path) -> None:
             save_network(
-                net,
-                folder / "network",
-                extra={"task": self.cfg.task, "env": dict(self.cfg.env), "run": self.cfg.name},
+                net, folder / "network", extra={"task": self.cfg.task, "env": env, "run": self.cfg.name}
             )
             if target is not None:
                 save_network(target, folder / "target")
+            if self._best_net is not None:
+                save_network(self._best_net, folder / "best", extra={"task": self.cfg.task, "env": env})
             torch.save(
                 {"optimizer": opt.state_dict(), "torch_rng": torch.get_rng_state()}, folder / "optim.pt"
             )
@@ -203,6 +208,8 @@ class Trainer:
         load_weights(net, ckpt / "network")
         if target is not None and (ckpt / "target").exists():
             load_weights(target, ckpt / "target")
+        if (ckpt / "best").exists():
+            self._best_net = load_weights(copy.deepcopy(net), ckpt / "best").eval()
         blob = torch.load(ckpt / "optim.pt", weights_only=False)
         opt.load_state_dict(blob["optimizer"])
         torch.set_rng_state(blob["torch_rng"])
@@ -231,8 +238,10 @@ class Trainer:
                 # The curve's first point: the policy before any online episode.
                 summary = self.evaluate(net, cfg.eval.episodes)
                 row = {"phase": "eval", "episode": 0, "env_steps": 0, "updates": self.state.updates,
-                       "eval_success": summary["pc_success"] / 100, "eval_episodes": summary["n_episodes"],
-                       "wall_s": time.perf_counter() + wall0}  # fmt: skip
+                       "eval_success": summary["pc_success"] / 100,
+                       "eval_episodes": summary["n_episodes"]}  # fmt: skip
+                self._score_for_selection(net, row)
+                row["wall_s"] = time.perf_counter() + wall0
                 self.run.append_metrics(row)
             self.state.phase = "online"
             self._checkpoint(net, target, opt, buf)
@@ -405,35 +414,61 @@ class Trainer:
         if cfg.eval.every > 0 and s.episode % cfg.eval.every == 0:
             summary = self.evaluate(net, cfg.eval.episodes)
             row.update(eval_success=summary["pc_success"] / 100.0, eval_episodes=summary["n_episodes"])
+            self._score_for_selection(net, row)
         self.run.append_metrics(row)
         if cfg.checkpoint_every > 0 and s.episode % cfg.checkpoint_every == 0:
             s.wall_s = row["wall_s"]
             self._checkpoint(net, target, opt, buf)
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, net, episodes: int, policy=None) -> dict:
-        """Greedy ``net`` (or ``policy``) on the first ``episodes`` held-out seeds."""
+    def evaluate(self, net, episodes: int, policy=None, seed_start: int | None = None) -> dict:
+        """Greedy ``net`` (or ``policy``) on ``episodes`` seeds from ``seed_start`` (default: test seeds)."""
         import pixelds
 
         env = pixelds.make(self.cfg.task, **self.cfg.env)
         net.eval()
+        start = self.cfg.eval.seed_start if seed_start is None else seed_start
         try:
-            seeds = list(range(self.cfg.eval.seed_start, self.cfg.eval.seed_start + episodes))
+            seeds = list(range(start, start + episodes))
             pol = policy or greedy_policy(net, self.device)
             return run_episodes(env, pol, seeds, gamma=self.cfg.algo.gamma)
         finally:
             net.train()
             env.close()
 
+    def _score_for_selection(self, net, row: dict) -> None:
+        """Score ``net`` on the selection seeds and keep a copy if it is the best so far (ties: the later)."""
+        ev, s = self.cfg.eval, self.state
+        if ev.valid_episodes <= 0:
+            return
+        score = self.evaluate(net, ev.valid_episodes, seed_start=ev.valid_seed_start)["pc_success"] / 100.0
+        row["valid_success"] = score
+        if s.best_valid is None or score >= s.best_valid:
+            s.best_valid, s.best_episode = score, s.episode
+            self._best_net = copy.deepcopy(net).eval()
+
     def _final_eval(self, net) -> dict:
+        """Test-seed evaluation of the reported network: the best on the selection seeds, else the last."""
         n = self.cfg.eval.final_episodes
         if n <= 0:
             return {"n_episodes": 0}
-        summary = self.evaluate(net, n)
+        checkpoint = self.run.latest_checkpoint()
+        reported = net if self._best_net is None else self._best_net
+        summary = self.evaluate(reported, n)
         expert = self.evaluate(net, n, policy=expert_policy)
         summary["expert"] = {k: v for k, v in expert.items() if k != "episodes"}
         summary["task"] = self.cfg.task
-        summary["checkpoint"] = str(self.run.latest_checkpoint())
+        summary["checkpoint"] = str(checkpoint if self._best_net is None else checkpoint / "best")
+        if self._best_net is not None:
+            last = self.evaluate(net, n)
+            summary["selection"] = {
+                "episode": self.state.best_episode,
+                "valid_success": self.state.best_valid,
+                "valid_episodes": self.cfg.eval.valid_episodes,
+                "valid_seed_start": self.cfg.eval.valid_seed_start,
+                "last_pc_success": last["pc_success"],
+                "last_checkpoint": str(checkpoint),
+            }
         return summary
 
 
