@@ -160,6 +160,11 @@ def test_run_folder_of_another_config_is_refused(dataset, tmp_path):
     # threads only says how the run executes: a resume with another value is the same run.
     threads = _cfg(dataset, **{"pretrain.updates": 2, "eval.final_episodes": 0, "threads": 1})
     train(from_dict(TrainConfig, threads), tmp_path / "run", resume=True, progress=False)
+    # A run folder written before an option existed (here: eval.valid_episodes) still resumes.
+    stored = yaml.safe_load((tmp_path / "run/config.yaml").read_text())
+    del stored["eval"]["valid_episodes"]
+    (tmp_path / "run/config.yaml").write_text(yaml.safe_dump(stored, sort_keys=False))
+    train(from_dict(TrainConfig, threads), tmp_path / "run", resume=True, progress=False)
     other = _cfg(dataset, **{"pretrain.updates": 3, "eval.final_episodes": 0})
     with pytest.raises(PixeldsError, match="belongs to another config"):
         train(from_dict(TrainConfig, other), tmp_path / "run", resume=True, progress=False)

@@ -30,7 +30,7 @@ from pathlib import Path
 import yaml
 
 from pixelds.errors import PixeldsError
-from pixelds.typed_config import to_dict
+from pixelds.typed_config import ConfigError, from_dict, to_dict
 
 # How a run executes, not what it computes: a resume may change these (e.g. fewer threads on a busy box).
 EXECUTION_KEYS = ("threads",)
@@ -38,6 +38,18 @@ EXECUTION_KEYS = ("threads",)
 
 def _identity(config: dict) -> dict:
     return {k: v for k, v in config.items() if k not in EXECUTION_KEYS}
+
+
+def _with_defaults(cls: type, stored: dict) -> dict:
+    """A run's stored config with keys added since it was written set to their defaults.
+
+    Without this, every new config option would make run folders from before it unresumable. A stored
+    config that no longer parses is compared as it is (and so refused).
+    """
+    try:
+        return to_dict(from_dict(cls, stored))
+    except (ConfigError, TypeError, ValueError):
+        return stored
 
 
 METRIC_FIELDS = [
@@ -70,7 +82,8 @@ class RunDir:
         if self.config_path.is_file():
             if not resume:
                 raise PixeldsError(f"run folder {self.root} already exists; pass --resume or choose another")
-            if _identity(yaml.safe_load(self.config_path.read_text())) != _identity(yaml.safe_load(resolved)):
+            stored = _with_defaults(type(config), yaml.safe_load(self.config_path.read_text()))
+            if _identity(stored) != _identity(yaml.safe_load(resolved)):
                 raise PixeldsError(f"run folder {self.root} belongs to another config; choose another folder")
             return
         if self.root.exists() and any(self.root.iterdir()):
