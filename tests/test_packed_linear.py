@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import pickle
 
 import pytest
 import torch
@@ -73,10 +74,35 @@ def test_copies_start_without_the_packed_weight() -> None:
     m, x = layer(), torch.randn(8, 300)
     with torch.no_grad():
         m(x), m(x)
-        twin = copy.deepcopy(m)
-        assert twin._pack_cache.packed is None
-        torch.testing.assert_close(twin(x), reference(m, x), rtol=1e-5, atol=1e-5)
+        assert m._pack_cache.entry is not None
+        for twin in [copy.deepcopy(m)] + [pickle.loads(pickle.dumps(m, protocol=p)) for p in (0, 2)]:
+            assert twin._pack_cache.entry is None
+            torch.testing.assert_close(twin(x), reference(m, x), rtol=1e-5, atol=1e-5)
     assert set(m.state_dict()) == {"weight", "bias"}
+
+
+@needs_mkl
+def test_a_train_eval_switch_drops_the_packed_weight() -> None:
+    m, x = layer(), torch.randn(8, 300)
+    m.eval()
+    with torch.no_grad():
+        m(x), m(x)
+        assert m.packs == 1
+        m.eval()  # no switch: kept
+        assert m._pack_cache.entry is not None
+        m.weight.data.add_(1.0)  # bypasses the version counter ...
+        m.train()  # ... but a switch drops the copy, as the trainer does around every action
+        assert m._pack_cache.entry is None
+        torch.testing.assert_close(m(x), reference(m, x), rtol=1e-5, atol=1e-5)
+
+
+@needs_mkl
+def test_weights_made_in_inference_mode_take_the_ordinary_path() -> None:
+    with torch.inference_mode():
+        m, x = layer(), torch.randn(8, 300)
+        outs = [m(x) for _ in range(3)]
+    assert m.packs == 0
+    torch.testing.assert_close(outs[2], reference(m, x))
 
 
 def test_dynamic_filter_greedy_is_unchanged_by_packing() -> None:

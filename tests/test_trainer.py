@@ -165,6 +165,14 @@ def test_run_folder_of_another_config_is_refused(dataset, tmp_path):
     del stored["eval"]["valid_episodes"]
     (tmp_path / "run/config.yaml").write_text(yaml.safe_dump(stored, sort_keys=False))
     train(from_dict(TrainConfig, threads), tmp_path / "run", resume=True, progress=False)
+    # Killed before its first checkpoint: a resume starts over, without the old attempt's rows.
+    import shutil
+
+    shutil.rmtree(tmp_path / "run/checkpoints")
+    metrics = tmp_path / "run/metrics.csv"
+    metrics.write_text(metrics.read_text() + "pretrain,0,0,999" + "," * 16 + "\n")
+    train(from_dict(TrainConfig, threads), tmp_path / "run", resume=True, progress=False)
+    assert ",999," not in metrics.read_text() and metrics.read_text().count("phase,") == 1
     other = _cfg(dataset, **{"pretrain.updates": 3, "eval.final_episodes": 0})
     with pytest.raises(PixeldsError, match="belongs to another config"):
         train(from_dict(TrainConfig, other), tmp_path / "run", resume=True, progress=False)
@@ -185,14 +193,16 @@ def test_selection_reports_the_best_network_on_selection_seeds(dataset, tmp_path
                          "online.workers": 0, "eval.every": 2, "eval.episodes": 1, "eval.final_episodes": 2,
                          "eval.valid_episodes": 1, "checkpoint_every": 2}),
     )  # fmt: skip
-    # Scripted selection scores (after pretraining, episode 2, episode 4) make the choice known; the
-    # test-seed evaluations stay real.
-    scores, scored = iter([50.0, 100.0, 50.0]), {}
+    # Scripted selection scores (after pretraining, episodes 2 and 4, and the final network, which had
+    # updates after the episode-4 evaluation) make the choice known; test-seed evaluations stay real.
+    # The final network ties with episode 2 and wins the tie as the later one.
+    scores, scored = iter([50.0, 100.0, 50.0, 100.0]), []
     real = Trainer.evaluate
 
     def evaluate(self, net, episodes, policy=None, seed_start=None):
         if seed_start == cfg.eval.valid_seed_start:
-            scored[self.state.episode] = {k: v.clone() for k, v in net.state_dict().items()}
+            state = {k: v.clone() for k, v in net.state_dict().items()}
+            scored.append((self.state.episode, self.state.updates, state))
             return {"pc_success": next(scores), "n_episodes": episodes}
         return real(self, net, episodes, policy, seed_start)
 
@@ -200,21 +210,25 @@ def test_selection_reports_the_best_network_on_selection_seeds(dataset, tmp_path
     run = tmp_path / "run"
     result = train(cfg, run, progress=False)
     sel = result["selection"]
-    assert sel["episode"] == 2 and sel["valid_success"] == 1.0 and sorted(scored) == [0, 2, 4]
-    assert result["checkpoint"].endswith("/best") and 0 <= sel["last_pc_success"] <= 100
+    assert [e for e, _, _ in scored] == [0, 2, 4, 4] and scored[3][1] > scored[2][1]
+    assert (sel["episode"], sel["updates"], sel["valid_success"]) == (4, scored[3][1], 1.0)
+    assert result["checkpoint"].endswith("/best") and sel["last_pc_success"] == result["pc_success"]
     best = load_network(find_network(run)).state_dict()
-    assert all(torch.equal(best[k], v) for k, v in scored[2].items())
-    assert not all(torch.equal(best[k], v) for k, v in scored[4].items())  # online updates changed it
+    assert all(torch.equal(best[k], v) for k, v in scored[3][2].items())
+    assert not all(torch.equal(best[k], v) for k, v in scored[1][2].items())  # episode 2's network
     import csv
 
     rows = [r for r in csv.DictReader((run / "metrics.csv").open()) if r["valid_success"] != ""]
-    assert [float(r["valid_success"]) for r in rows] == [0.5, 1.0, 0.5]
+    assert [float(r["valid_success"]) for r in rows] == [0.5, 1.0, 0.5, 1.0]
     # A resumed (finished) run reports the same selected network.
     again = Trainer(cfg, run, resume=True, progress=False).train()
-    assert again["selection"]["episode"] == 2 and json.loads((run / "eval_info.json").read_text())["resumed"]
+    assert again["selection"]["updates"] == sel["updates"]
+    assert json.loads((run / "eval_info.json").read_text())["resumed"]
 
     with pytest.raises(ConfigError, match="eval.every > 0"):
         from_dict(TrainConfig, _cfg(dataset, **{"eval.valid_episodes": 5}))
+    selecting = {"eval.every": 5, "eval.valid_episodes": 5, "online.episodes": 5}
     with pytest.raises(ConfigError, match="apart from the test seeds"):
-        from_dict(TrainConfig, _cfg(dataset, **{"eval.every": 5, "eval.valid_episodes": 5,
-                                                "eval.valid_seed_start": 1_000_000_010}))  # fmt: skip
+        from_dict(TrainConfig, _cfg(dataset, **selecting, **{"eval.valid_seed_start": 1_000_000_010}))
+    with pytest.raises(ConfigError, match="held-out seeds"):
+        from_dict(TrainConfig, _cfg(dataset, **selecting, **{"eval.valid_seed_start": 999_999_000}))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from pixelds.data.seeds import EVAL_SEED_START, SELECTION_SEED_START
+from pixelds.data.seeds import EVAL_SEED_START, SEED_LIMIT, SELECTION_SEED_START
 from pixelds.env.config import EnvConfig
 from pixelds.learning.networks import NetworkConfig
 from pixelds.typed_config import ConfigError
@@ -153,17 +153,18 @@ class TrainConfig:
                 raise ConfigError(f"datasets[{i}].path: required")
         ev = self.eval
         if ev.valid_episodes > 0:
-            if ev.every <= 0:
+            if ev.every <= 0 or self.online.episodes <= 0:
                 raise ConfigError(
-                    "eval.valid_episodes: needs eval.every > 0 (the points where networks are scored)"
+                    "eval.valid_episodes: needs eval.every > 0 and online.episodes > 0 (networks are "
+                    "scored after pretraining and every eval.every online episodes)"
                 )
             test_stop = ev.seed_start + max(ev.episodes, ev.final_episodes)
             valid_stop = ev.valid_seed_start + ev.valid_episodes
             overlap = ev.valid_seed_start < test_stop and ev.seed_start < valid_stop
-            if ev.valid_seed_start < EVAL_SEED_START or overlap:
+            if ev.valid_seed_start < EVAL_SEED_START or valid_stop > SEED_LIMIT or overlap:
                 raise ConfigError(
                     f"eval.valid_seed_start: selection seeds [{ev.valid_seed_start}, {valid_stop}) must be "
-                    f"held-out seeds (>= {EVAL_SEED_START}) apart from the test seeds "
+                    f"held-out seeds in [{EVAL_SEED_START}, {SEED_LIMIT}) apart from the test seeds "
                     f"[{ev.seed_start}, {test_stop})"
                 )
 

@@ -106,6 +106,11 @@ class RunDir:
         with open(self.metrics_path, newline="") as f:
             return list(csv.DictReader(f))
 
+    def reset_metrics(self) -> None:
+        """Drop every row (a resumed run without a checkpoint starts over)."""
+        if self.metrics_path.exists():
+            self.truncate_metrics(-1, -1)
+
     def truncate_metrics(self, updates: int, episode: int) -> None:
         """Drop rows logged after a checkpoint (they will be logged again by the resumed run)."""
         rows = [

@@ -46,6 +46,7 @@ class TrainerState:
     wall_s: float = 0.0
     best_valid: float | None = None  # best success on the selection seeds so far (eval.valid_episodes)
     best_episode: int | None = None  # online episode after which that network was scored
+    best_updates: int | None = None  # and the gradient updates it had had
 
 
 def _looks_like_repo_id(text: str) -> bool:
@@ -98,6 +99,7 @@ class Trainer:
             torch.set_num_threads(cfg.threads)
         self._loss_log: list[dict] = []
         self._best_net = None  # copy of the best network on the selection seeds (eval.valid_episodes)
+        self._scored_updates: int | None = None  # updates of the network last scored for selection
 
     # ------------------------------------------------------------------ setup
     def _datasets(self) -> list[str]:
@@ -231,6 +233,8 @@ class Trainer:
         net, target, opt = self._build()
         buf, prefill_report = self._build_buffer(sources)
         resumed = self.resume and self._restore(net, target, opt, buf)
+        if self.resume and not resumed:
+            self.run.reset_metrics()  # killed before its first checkpoint: it starts over
         wall0 = self.state.wall_s - t0
         if self.state.phase == "pretrain":
             self._pretrain(net, target, opt, buf, wall0)
@@ -248,6 +252,13 @@ class Trainer:
         if self.state.phase == "online":
             if cfg.online.episodes > self.state.episode:
                 self._online(net, target, opt, buf, wall0)
+            s = self.state
+            if cfg.eval.valid_episodes > 0 and self._scored_updates != s.updates:
+                # Updates after the last evaluation made a network no evaluation has seen: the last one.
+                row = {"phase": "eval", "episode": s.episode, "env_steps": s.env_steps, "updates": s.updates}
+                self._score_for_selection(net, row)
+                row["wall_s"] = time.perf_counter() + wall0
+                self.run.append_metrics(row)
             self.state.phase = "done"
             self._checkpoint(net, target, opt, buf)
         result = self._final_eval(net)
@@ -443,8 +454,9 @@ class Trainer:
             return
         score = self.evaluate(net, ev.valid_episodes, seed_start=ev.valid_seed_start)["pc_success"] / 100.0
         row["valid_success"] = score
+        self._scored_updates = s.updates
         if s.best_valid is None or score >= s.best_valid:
-            s.best_valid, s.best_episode = score, s.episode
+            s.best_valid, s.best_episode, s.best_updates = score, s.episode, s.updates
             self._best_net = copy.deepcopy(net).eval()
 
     def _final_eval(self, net) -> dict:
@@ -463,6 +475,7 @@ class Trainer:
             last = self.evaluate(net, n)
             summary["selection"] = {
                 "episode": self.state.best_episode,
+                "updates": self.state.best_updates,
                 "valid_success": self.state.best_valid,
                 "valid_episodes": self.cfg.eval.valid_episodes,
                 "valid_seed_start": self.cfg.eval.valid_seed_start,
