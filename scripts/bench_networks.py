@@ -14,10 +14,9 @@ Greedy cells are steady state (``--greedy-warmup`` untimed calls first): an agen
 actions, and networks (c)/(d) pack their big kernel-decoder weight once the same weights come twice
 (pixelds/learning/networks/packed_linear.py). Cells are the best of ``--repeats`` runs by default
 (``--stat median`` for the median): on a shared machine the minimum is the stable estimate of the
-uncontended time. The "others %" column is the share
-of all CPUs used by *other* processes while a row was measured (from /proc/stat); on a shared 2-core
-machine anything above a few percent makes CPU timings noisy, because torch's worker threads then
-wait for each other.
+uncontended time. The "others %" column is the share of all CPUs used by *other* processes while a row
+was measured (from /proc/stat); on a shared 2-core machine anything above a few percent makes CPU
+timings noisy, because torch's worker threads then wait for each other.
 
 Allocator note (CPU): PyTorch's CPU allocator does not cache, and glibc hands every freed block above
 32 MB back to the OS, so each training step page-faults its big activations in afresh. In this VM that

@@ -239,26 +239,15 @@ class Trainer:
         if self.state.phase == "pretrain":
             self._pretrain(net, target, opt, buf, wall0)
             if cfg.eval.every > 0 and cfg.online.episodes > 0:
-                # The curve's first point: the policy before any online episode.
-                summary = self.evaluate(net, cfg.eval.episodes)
-                row = {"phase": "eval", "episode": 0, "env_steps": 0, "updates": self.state.updates,
-                       "eval_success": summary["pc_success"] / 100,
-                       "eval_episodes": summary["n_episodes"]}  # fmt: skip
-                self._score_for_selection(net, row)
-                row["wall_s"] = time.perf_counter() + wall0
-                self.run.append_metrics(row)
+                self._log_eval_point(net, wall0, test=True)  # the curve's first point: before online
             self.state.phase = "online"
             self._checkpoint(net, target, opt, buf)
         if self.state.phase == "online":
             if cfg.online.episodes > self.state.episode:
                 self._online(net, target, opt, buf, wall0)
-            s = self.state
-            if cfg.eval.valid_episodes > 0 and self._scored_updates != s.updates:
+            if cfg.eval.valid_episodes > 0 and self._scored_updates != self.state.updates:
                 # Updates after the last evaluation made a network no evaluation has seen: the last one.
-                row = {"phase": "eval", "episode": s.episode, "env_steps": s.env_steps, "updates": s.updates}
-                self._score_for_selection(net, row)
-                row["wall_s"] = time.perf_counter() + wall0
-                self.run.append_metrics(row)
+                self._log_eval_point(net, wall0, test=False)
             self.state.phase = "done"
             self._checkpoint(net, target, opt, buf)
         result = self._final_eval(net)
@@ -447,6 +436,17 @@ class Trainer:
             net.train()
             env.close()
 
+    def _log_eval_point(self, net, wall0: float, test: bool) -> None:
+        """A metrics row outside an episode: test-seed success (``test``) and the selection score."""
+        s = self.state
+        row: dict = {"phase": "eval", "episode": s.episode, "env_steps": s.env_steps, "updates": s.updates}
+        if test:
+            summary = self.evaluate(net, self.cfg.eval.episodes)
+            row.update(eval_success=summary["pc_success"] / 100, eval_episodes=summary["n_episodes"])
+        self._score_for_selection(net, row)
+        row["wall_s"] = time.perf_counter() + wall0
+        self.run.append_metrics(row)
+
     def _score_for_selection(self, net, row: dict) -> None:
         """Score ``net`` on the selection seeds and keep a copy if it is the best so far (ties: the later)."""
         ev, s = self.cfg.eval, self.state
@@ -472,7 +472,8 @@ class Trainer:
         summary["task"] = self.cfg.task
         summary["checkpoint"] = str(checkpoint if self._best_net is None else checkpoint / "best")
         if self._best_net is not None:
-            last = self.evaluate(net, n)
+            # When the last network is the selected one, its test score is already known.
+            last = summary if self.state.best_updates == self.state.updates else self.evaluate(net, n)
             summary["selection"] = {
                 "episode": self.state.best_episode,
                 "updates": self.state.best_updates,
