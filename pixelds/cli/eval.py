@@ -27,6 +27,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--device", default="cpu")
     p.add_argument("--gamma", type=float, default=0.5)
+    p.add_argument(
+        "--failures",
+        action="store_true",
+        help="classify the policy's failed episodes by their first step that made no progress",
+    )
     p.add_argument("--no-reference", action="store_true", help="skip the expert and random reference runs")
     p.add_argument("--config", nargs="*", default=None, metavar="KEY=VALUE", help="environment options")
     p.add_argument(
@@ -55,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
     from pixelds.data.seeds import check_eval_seed_start
     from pixelds.env.config import parse_overrides
     from pixelds.learning.evaluate import (
+        FAILURE_MODES,
+        classify_failures,
         evaluate_offline,
         expert_policy,
         greedy_policy,
@@ -96,12 +103,20 @@ def run(args: argparse.Namespace) -> int:
         print(f"{task}: {args.episodes} held-out episodes, seeds {seeds[0]}..{seeds[-1]}")
         for name, pol in policies.items():
             video = args.video if name == "policy" else None
-            res = run_episodes(env, pol, seeds, gamma=args.gamma, video=video)
+            traced = args.failures and name == "policy"
+            res = run_episodes(env, pol, seeds, gamma=args.gamma, video=video, trace=traced)
             out[name] = res
             print(
                 f"  {name:7s} success {res['pc_success']:5.1f}%  mean steps {res['mean_steps']:.2f}  "
                 f"discounted return {res['avg_discounted_return']:.3f}"
             )
+            if traced:
+                out["failures"] = report = classify_failures(res["episodes"], net.config.num_rotations)
+                print(f"  failures of the policy ({report['failed']} of {report['episodes']} episodes):")
+                for mode, count in report["modes"].items():
+                    if count:
+                        print(f"    {mode:18s} {count:4d}  {FAILURE_MODES[mode]}")
+                print(f"    {'loops':18s} {report['loops']:4d}  came back to an earlier tau* (put back)")
         env.close()
         out.update(
             task=task,

@@ -51,6 +51,15 @@ class AlgoSection:
 
 
 @dataclass(frozen=True)
+class AugmentSection:
+    """SE(2) copies of episodes (pixelds/learning/augment.py): scene rotated by k * pi / R and shifted."""
+
+    copies: int = 0  # transformed copies per demonstration episode (the published default is 9)
+    max_shift: int = 10  # largest shift in pixels along each axis
+    online: bool = False  # also store copies of every online episode
+
+
+@dataclass(frozen=True)
 class BufferSection:
     capacity: int = 100_000
     prioritized: bool = False
@@ -109,6 +118,7 @@ class TrainConfig:
     algo: AlgoSection = field(default_factory=AlgoSection)
     datasets: list[DatasetSection] = field(default_factory=list)
     buffer: BufferSection = field(default_factory=BufferSection)
+    augment: AugmentSection = field(default_factory=AugmentSection)
     pretrain: PretrainSection = field(default_factory=PretrainSection)
     online: OnlineSection = field(default_factory=OnlineSection)
     eval: EvalSection = field(default_factory=EvalSection)
@@ -144,6 +154,8 @@ class TrainConfig:
         for key, name in (("algo.name", self.algo.name), ("pretrain.algo", self.pretrain.algo)):
             if name is not None and name not in ALGORITHMS:
                 raise ConfigError(f"{key}: unknown algorithm {name!r}; valid: {', '.join(ALGORITHMS)}")
+        if self.augment.copies < 0 or self.augment.max_shift < 0:
+            raise ConfigError("augment: copies and max_shift must be >= 0")
         if self.online.exploration not in ("auto", "noise", "guided", "none"):
             raise ConfigError("online.exploration: must be auto, noise, guided or none")
         if self.device not in ("cpu", "cuda", "auto") and not self.device.startswith("cuda:"):

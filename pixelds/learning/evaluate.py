@@ -51,8 +51,13 @@ def run_episodes(
     video: str | Path | None = None,
     video_episodes: int = 3,
     check_seeds: bool = True,
+    trace: bool = False,
 ) -> dict:
-    """Roll ``policy`` out once per seed; a summary dict with per-episode records."""
+    """Roll ``policy`` out once per seed; a summary dict with per-episode records.
+
+    ``trace`` adds each episode's steps (state facts, action, expert action, tau* before and after) to its
+    record, which :func:`classify_failures` reads.
+    """
     if check_seeds and seeds:
         check_eval_seed_start(min(seeds), 1)
     frames: list[np.ndarray] = []
@@ -65,10 +70,13 @@ def run_episodes(
         total = discounted = 0.0
         steps = 0
         done = False
+        steps_trace = []
         while not done:
-            obs, reward, terminated, truncated, info = env.step(
-                np.asarray(policy(obs, info, env), dtype=np.int64)
-            )
+            action = np.asarray(policy(obs, info, env), dtype=np.int64)
+            before = (obs, info)
+            obs, reward, terminated, truncated, info = env.step(action)
+            if trace:
+                steps_trace.append(_trace_step(before, action, obs, info))
             total += reward
             discounted += gamma**steps * reward
             steps += 1
@@ -83,11 +91,74 @@ def run_episodes(
                 "sum_reward": float(total),
                 "discounted_return": float(discounted),
                 "invalid": bool(info["invalid"]),
+                **({"trace": steps_trace} if trace else {}),
             }
         )
     if video is not None and frames:
         write_video(frames, Path(video))
     return summarize(records)
+
+
+def _trace_step(before: tuple[dict, dict], action: np.ndarray, obs: dict, info: dict) -> dict:
+    obs0, info0 = before
+    row, col = int(action[0]), int(action[1])
+    return {
+        "holding": int(obs0["holding"]),
+        "action": action.tolist(),
+        "expert": np.asarray(info0["expert_action"]).tolist(),
+        "height": float(obs0["depth"][row, col]),
+        "tau": int(info0["tau_star"]),
+        "tau_next": int(info["tau_star"]),
+        "holding_next": int(obs["holding"]),
+        "invalid_next": bool(info["invalid"]),
+    }
+
+
+# Failure modes, by the first step that did not bring the goal one step closer (tau* not reduced by one).
+FAILURE_MODES = {
+    "pick_empty": "pick at a pixel with no object",
+    "pick_missed": "pick on an object that did not grasp it",
+    "pick_wrong_object": "grasped an object, but not one that a shortest plan picks now",
+    "place_rotation": "place within 3 px of the expert's but at a yaw 2+ steps off",
+    "place_offset": "place within 3 px of the expert's at its yaw, still no progress (spacing, overhang)",
+    "place_elsewhere": "place more than 3 px from the expert's",
+    "invalid": "the step made the scene invalid (a roof toppled, an object left the workspace)",
+}
+
+
+def classify_failures(records: list[dict], num_rotations: int) -> dict:
+    """Count the failed episodes of traced ``records`` by :data:`FAILURE_MODES`, and the loops.
+
+    A *loop* is a failed, truncated episode in which the scene came back to a tau* it had before after
+    a pick and a place (the policy put an object back where it had been, or somewhere as good).
+    """
+    counts = dict.fromkeys(FAILURE_MODES, 0)
+    loops = 0
+    failed = [r for r in records if not r["success"]]
+    for rec in failed:
+        steps = rec["trace"]
+        first = next((s for s in steps if s["tau_next"] < 0 or s["tau_next"] >= s["tau"]), None)
+        if first is None:
+            continue  # ran out of steps while still progressing
+        counts[_failure_mode(first, num_rotations)] += 1
+        taus = [s["tau"] for s in steps if not s["holding"]]
+        if not rec["invalid"] and len(taus) > len(set(taus)):
+            loops += 1
+    return {"failed": len(failed), "episodes": len(records), "modes": counts, "loops": loops}
+
+
+def _failure_mode(step: dict, num_rotations: int) -> str:
+    if step["invalid_next"]:
+        return "invalid"
+    action, expert = np.asarray(step["action"]), np.asarray(step["expert"])
+    if not step["holding"]:
+        if step["height"] < 0.002:
+            return "pick_empty"
+        return "pick_missed" if not step["holding_next"] else "pick_wrong_object"
+    if (expert < 0).any() or np.abs(action[:2] - expert[:2]).max() > 3:
+        return "place_elsewhere"
+    drot = abs(int(action[2]) - int(expert[2])) % num_rotations
+    return "place_rotation" if min(drot, num_rotations - drot) >= 2 else "place_offset"
 
 
 def summarize(records: list[dict]) -> dict:

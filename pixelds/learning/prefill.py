@@ -9,6 +9,7 @@ than silently mixed in. Frames are read with pyarrow column by column (a LeRobot
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pixelds.errors import PixeldsError
+from pixelds.learning.augment import Episode
 from pixelds.learning.buffer import ReplayBuffer
 
 COLUMNS = [
@@ -151,9 +153,14 @@ def prefill(
     permanent: bool = False,
     max_episodes: int | None = None,
     split: str = "train",
+    copies: Callable[[Episode], list[Episode]] | None = None,
 ) -> dict:
-    """Add the ``split`` episodes of each dataset to ``buffer``; returns counts per source."""
-    report = {"episodes": 0, "transitions": 0, "sources": []}
+    """Add the ``split`` episodes of each dataset to ``buffer``; returns counts per source.
+
+    ``copies`` (e.g. SE(2) augmentation) makes extra episodes from each one, stored beside it; the
+    report counts dataset episodes and transitions, and the copies' transitions as ``copy_transitions``.
+    """
+    report = {"episodes": 0, "transitions": 0, "copy_transitions": 0, "sources": []}
     for src in sources:
         root = resolve_dataset(src)
         data = load_dataset_episodes(root)
@@ -167,7 +174,7 @@ def prefill(
                 break
             sl = slice(a, b)
             t = b - a - 1  # the last frame is the state after the final action
-            buffer.add_episode(
+            episode = Episode(
                 depth=data.depth[sl],
                 in_hand=data.in_hand[sl],
                 holding=data.holding[sl],
@@ -177,10 +184,13 @@ def prefill(
                 tau=data.tau[sl],
                 terminal=bool(data.is_terminal[b - 1]),
                 is_expert=data.is_expert[a : b - 1],
-                permanent=permanent,
             )
+            extra = copies(episode) if copies is not None else []
+            for ep in (episode, *extra):
+                buffer.add_episode(**vars(ep), permanent=permanent)
             n_ep += 1
             n_tr += t
+            report["copy_transitions"] += t * len(extra)
         report["episodes"] += n_ep
         report["transitions"] += n_tr
         report["sources"].append(

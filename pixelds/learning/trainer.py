@@ -26,6 +26,8 @@ import torch
 from pixelds.data.seeds import EVAL_SEED_START
 from pixelds.errors import PixeldsError
 from pixelds.learning.algorithms import ALGORITHMS, Algorithm, TensorBatch, compute_loss
+from pixelds.learning.allocator import retain_freed_memory
+from pixelds.learning.augment import Episode, se2_copies
 from pixelds.learning.buffer import ReplayBuffer
 from pixelds.learning.collector import EnvPool
 from pixelds.learning.config import TrainConfig
@@ -97,7 +99,10 @@ class Trainer:
         if cfg.threads is not None:
             # Several torch processes on few cores stall each other's spinning worker threads.
             torch.set_num_threads(cfg.threads)
+        retain_freed_memory()
         self._loss_log: list[dict] = []
+        # Its own stream, so augmentation never shifts the draws of exploration or sampling.
+        self._augment_rng = np.random.default_rng([cfg.seed, 0xA6])
         self._best_net = None  # copy of the best network on the selection seeds (eval.valid_episodes)
         self._scored_updates: int | None = None  # updates of the network last scored for selection
 
@@ -124,7 +129,7 @@ class Trainer:
                 data = load_dataset_episodes(root)
                 train = set(data.meta["split"]["train_episodes"])
                 eps = [(a, b) for e, (a, b) in enumerate(data.episodes()) if e in train][: ds.max_episodes]
-                permanent_needed += sum(b - a for a, b in eps)
+                permanent_needed += sum(b - a for a, b in eps) * (1 + cfg.augment.copies)
         capacity = max(cfg.buffer.capacity, permanent_needed + 1024)
         buf = ReplayBuffer(
             capacity,
@@ -143,11 +148,19 @@ class Trainer:
                 self.env_cfg.num_rotations,
                 permanent=ds.permanent,
                 max_episodes=ds.max_episodes,
+                copies=self._copies if cfg.augment.copies > 0 else None,
             )
             report["episodes"] += r["episodes"]
             report["transitions"] += r["transitions"]
+            report["copy_transitions"] = report.get("copy_transitions", 0) + r["copy_transitions"]
             report["sources"] += r["sources"]
         return buf, report
+
+    def _copies(self, episode: Episode) -> list[Episode]:
+        aug = self.cfg.augment
+        return se2_copies(
+            episode, aug.copies, self.env_cfg.num_rotations, self._augment_rng, max_shift=aug.max_shift
+        )
 
     # ------------------------------------------------------------------ updates
     def _update(self, net, target, opt, buf: ReplayBuffer, algo: Algorithm) -> dict:
@@ -196,7 +209,14 @@ class Trainer:
                 {"optimizer": opt.state_dict(), "torch_rng": torch.get_rng_state()}, folder / "optim.pt"
             )
             (folder / "state.json").write_text(
-                json.dumps({"trainer": asdict(s), "numpy_rng": self.rng.bit_generator.state}, indent=2)
+                json.dumps(
+                    {
+                        "trainer": asdict(s),
+                        "numpy_rng": self.rng.bit_generator.state,
+                        "augment_rng": self._augment_rng.bit_generator.state,
+                    },
+                    indent=2,
+                )
             )
             if self.cfg.save_buffer:
                 np.savez(folder / "buffer.npz", **buf.state_dict())
@@ -218,6 +238,8 @@ class Trainer:
         meta = json.loads((ckpt / "state.json").read_text())
         self.state = TrainerState(**meta["trainer"])
         self.rng.bit_generator.state = meta["numpy_rng"]
+        if "augment_rng" in meta:  # checkpoints written before augmentation existed lack it
+            self._augment_rng.bit_generator.state = meta["augment_rng"]
         if (ckpt / "buffer.npz").is_file():
             with np.load(ckpt / "buffer.npz") as z:
                 buf.load_state_dict({k: z[k] for k in z.files})
@@ -380,7 +402,7 @@ class Trainer:
         on = self.cfg.online
         infos = ep["info"]
         known = on.expert_access
-        buf.add_episode(
+        episode = Episode(
             depth=np.stack([o["depth"] for o in ep["obs"]]),
             in_hand=np.stack([o["in_hand"] for o in ep["obs"]]),
             holding=np.array([o["holding"] for o in ep["obs"]], dtype=bool),
@@ -391,6 +413,9 @@ class Trainer:
             terminal=terminal,
             is_expert=np.array(ep["expert"], dtype=bool),
         )
+        extra = self._copies(episode) if self.cfg.augment.online and self.cfg.augment.copies > 0 else []
+        for copy_or_original in (episode, *extra):
+            buf.add_episode(**vars(copy_or_original))
         success = bool(infos[-1]["success"])
         successes.append(success)
         self.state.episode += 1

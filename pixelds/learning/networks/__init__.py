@@ -12,6 +12,7 @@ Build with ``build_network(NetworkConfig(arch=...))``; save/load with ``save_net
 from .base import PixelQNetwork, PrimitiveQNet, argmax_actions, autocast, compile_network
 from .checkpoint import load_network, load_weights, read_checkpoint_config, save_network
 from .config import ARCHITECTURES, FCN_ARCHITECTURES, NetworkConfig
+from .equi_unet import EquiUNetQNetwork
 from .factory import REGISTRY, build_network
 from .fcn import FCNQNetwork
 from .rotation import padded_size, rotate_batch, rotation_angles
@@ -19,6 +20,7 @@ from .unet import UNetQNetwork
 
 __all__ = [
     "ARCHITECTURES",
+    "EquiUNetQNetwork",
     "FCN_ARCHITECTURES",
     "REGISTRY",
     "FCNQNetwork",

@@ -19,6 +19,7 @@ ARCHITECTURES: dict[str, str] = {
     "fcn_dynamic": "(c) FCN + dynamic filter (thesis 4.4.1, Fig. 4.3c)",
     "fcn_dynamic_pyramid": "(d) dynamic filter + input pyramid, the proposed network (thesis 3.3, Fig. 3.1)",
     "unet": "fast U-Net over the unrotated heightmap, one output channel per rotation, FiLM-conditioned",
+    "equi_unet": "rotation-equivariant U-Net (C_2R steerable filters, e2cnn), R channels from the group",
 }
 FCN_ARCHITECTURES = ("fcn_inhand", "fcn_inhand_global", "fcn_dynamic", "fcn_dynamic_pyramid")
 ROTATION_MODES = ("batched", "loop")
@@ -41,7 +42,8 @@ class NetworkConfig:
     # FCN architectures only: run the R rotations as one batch of B*R images, or loop over rotations
     # (the loop exists to measure what batching buys; both give the same numbers).
     rotation_mode: str = "batched"
-    # unet only: channels of the first level (doubled per level), number of 2x downsamplings, and
+    # unet and equi_unet: channels of the first level (doubled per level; equi_unet: a multiple of 2R, the
+    # channels of one regular field), number of 2x downsamplings, and
     # whether Q = V(x, y) + A(x, y, r) - mean_r A (dueling) or one plain output channel per rotation.
     unet_channels: int = 16
     unet_depth: int = 4
@@ -67,6 +69,11 @@ class NetworkConfig:
             raise ValueError(f"unet_channels: must be >= 1, got {self.unet_channels}")
         if not 1 <= self.unet_depth <= 5:
             raise ValueError(f"unet_depth: must be in 1..5, got {self.unet_depth}")
+        if self.arch == "equi_unet" and self.unet_channels % (2 * self.num_rotations):
+            raise ValueError(
+                f"unet_channels: equi_unet needs a multiple of 2 * num_rotations = {2 * self.num_rotations} "
+                f"(the channels of one regular field), got {self.unet_channels}"
+            )
 
     @property
     def is_fcn(self) -> bool:

@@ -7,6 +7,7 @@ from typing import Any
 
 from .base import PixelQNetwork
 from .config import ARCHITECTURES, NetworkConfig
+from .equi_unet import EquiUNetQNetwork
 from .fcn import FCNQNetwork
 from .unet import UNetQNetwork
 
@@ -17,6 +18,7 @@ REGISTRY: dict[str, Callable[[NetworkConfig], PixelQNetwork]] = {
     "fcn_dynamic": FCNQNetwork,
     "fcn_dynamic_pyramid": FCNQNetwork,
     "unet": UNetQNetwork,
+    "equi_unet": EquiUNetQNetwork,
 }
 assert set(REGISTRY) == set(ARCHITECTURES), "REGISTRY and config.ARCHITECTURES must name the same archs"
 

@@ -1,0 +1,224 @@
+"""Rotation-equivariant U-Net (arch ``equi_unet``): the fast U-Net with the task's symmetry built in.
+
+Rotating the scene in the table plane rotates the best action with it: the pick pixel moves with the
+object and the gripper yaw turns by the same angle. This network has that by construction (after Wang et
+al., CoRL 2021), so a demonstration teaches every orientation of its situation at once.
+
+Group and fields (library: e2cnn, which builds the steerable filter bases; see the README for why):
+
+* The group is C_{2R}, rotations by multiples of pi / R, the yaw step of the action space. Hidden layers
+  carry *regular* fields (2R channels each, one per group element), so ``unet_channels`` raw channels at
+  level 0 are ``unet_channels / 2R`` fields (doubled per level, as in ``unet``).
+* The heightmap enters as one trivial (scalar) field. The head maps to the quotient field
+  C_{2R} / C_2: exactly R channels, one per yaw over [0, pi), because yaws theta and theta + pi are the
+  same grasp; rotating the input by pi / R shifts them by one. With ``dueling``, a trivial field adds
+  the per-pixel value V: Q(x, y, r) = V(x, y) + A(x, y, r) - mean_r A.
+* Exact to float error for rotations by 90 degrees (the pixel grid maps onto itself; the input is padded
+  symmetrically to a multiple of 2^depth so every max pool and upsample maps blocks onto blocks);
+  approximate for the other multiples of pi / R, which pixels cannot represent exactly.
+* Conditioning stays invariant: the in-hand image is taken in the gripper frame, so rotating scene and
+  pick together leaves it unchanged; it is embedded by a plain CNN. Global context is the bottleneck
+  pooled over space and over each field's group channels. Both drive FiLM with one scale and shift per
+  *field* (broadcast over its 2R channels), which commutes with the channel permutations of a rotation.
+
+Only the filter-basis coefficients and biases are parameters; filters are expanded from them on every
+training forward and cached in no-grad calls while the weights stay the same. :meth:`export` turns a
+network into plain ``nn.Conv2d`` layers (no e2cnn at acting time).
+"""
+
+from __future__ import annotations
+
+import copy
+import warnings
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .base import PixelQNetwork, PrimitiveQNet
+from .config import NetworkConfig
+from .rotation import pad_amounts
+from .unet import COND_HIDDEN, IN_HAND_EMBED, InHandEmbedding
+
+
+def _e2cnn():
+    # Imported on first use: e2cnn takes ~1.5 s to import and only this architecture needs it.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from e2cnn import gspaces
+        from e2cnn import nn as enn
+    return gspaces, enn
+
+
+class SteerableConv(nn.Module):
+    """A convolution with e2cnn steerable filters, equivariant from one field type to another.
+
+    Wraps ``e2cnn.nn.R2Conv`` for its basis but keeps the state dict mode-independent: R2Conv stores its
+    expanded filter as a buffer in eval mode (so a checkpoint would depend on the mode it was saved in);
+    here the only saved tensors are its basis ``weights`` and trivial-irrep ``bias``, and the R2Conv is
+    never switched out of training mode.
+    """
+
+    def __init__(self, in_type, out_type, kernel_size: int) -> None:
+        super().__init__()
+        _, enn = _e2cnn()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # e2cnn's basis sampling warns about uint8 masks
+            self.conv = enn.R2Conv(in_type, out_type, kernel_size, padding=kernel_size // 2)
+        for module in self.conv.modules():
+            for name, _ in module.named_buffers(recurse=False):
+                module._non_persistent_buffers_set.add(name)  # the sampled basis is rebuilt from the types
+        self.padding = kernel_size // 2
+        self._cache: tuple[tuple, torch.Tensor, torch.Tensor | None] | None = None
+
+    def train(self, mode: bool = True) -> SteerableConv:
+        self.training = mode
+        self._cache = None
+        return self
+
+    def _version(self) -> tuple:
+        w, b = self.conv.weights, self.conv.bias
+        return (
+            w.data_ptr(),
+            w._version,
+            w.device,
+            w.dtype,
+            None if b is None else (b.data_ptr(), b._version),
+        )
+
+    def filters(self) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The expanded (out, in, k, k) filter (channels-last, see PixelQNetwork) and bias."""
+        if torch.is_grad_enabled():
+            weight, bias = self.conv.expand_parameters()
+            return weight.contiguous(memory_format=torch.channels_last), bias
+        key = self._version()
+        if self._cache is None or self._cache[0] != key:
+            weight, bias = self.conv.expand_parameters()
+            self._cache = (key, weight.contiguous(memory_format=torch.channels_last), bias)
+        return self._cache[1], self._cache[2]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        weight, bias = self.filters()
+        return F.conv2d(x, weight, bias, padding=self.padding)
+
+    def to_conv2d(self) -> nn.Conv2d:
+        """A plain ``nn.Conv2d`` with the current expanded filter (same outputs)."""
+        with torch.no_grad():
+            weight, bias = self.filters()
+            out, cin, k, _ = weight.shape
+            conv = nn.Conv2d(cin, out, k, padding=self.padding, bias=bias is not None)
+            conv = conv.to(device=weight.device, dtype=weight.dtype)
+            conv.weight.copy_(weight)
+            if bias is not None:
+                conv.bias.copy_(bias)
+        return conv.to(memory_format=torch.channels_last)
+
+
+class EquiUNetPrimitive(PrimitiveQNet):
+    """One primitive's equivariant U-Net: (n, H, W) normalised heights -> (n, R, H, W) Q maps."""
+
+    def __init__(self, config: NetworkConfig, use_in_hand: bool) -> None:
+        super().__init__(config, use_in_hand)
+        gspaces, enn = _e2cnn()
+        r, depth = config.num_rotations, config.unet_depth
+        self.group_order = n = 2 * r
+        gspace = gspaces.Rot2dOnR2(N=n)
+
+        def regular(fields: int):
+            return enn.FieldType(gspace, fields * [gspace.regular_repr])
+
+        unit = 2**depth
+        self.padded = -(-config.pixels // unit) * unit
+        self.pad = pad_amounts(config.pixels, self.padded)
+        fields = [config.unet_channels // n * 2**level for level in range(depth + 1)]
+        self.fields = fields
+        scalar = enn.FieldType(gspace, [gspace.trivial_repr])
+        self.down = nn.ModuleList()
+        for level in range(depth + 1):
+            cin = scalar if level == 0 else regular(fields[level - 1])
+            self.down.append(
+                nn.ModuleList(
+                    [
+                        SteerableConv(cin, regular(fields[level]), 3),
+                        SteerableConv(regular(fields[level]), regular(fields[level]), 3),
+                    ]
+                )
+            )
+        self.up = nn.ModuleList(
+            SteerableConv(regular(fields[i + 1] + fields[i]), regular(fields[i]), 3)
+            for i in reversed(range(depth))
+        )
+        self.film_fields = [fields[depth], *reversed(fields[:depth])]
+        self.in_hand = InHandEmbedding(config.in_hand_size) if use_in_hand else None
+        cond_in = 2 * fields[depth] + (IN_HAND_EMBED if use_in_hand else 0)
+        self.cond = nn.Sequential(
+            nn.Linear(cond_in, COND_HIDDEN),
+            nn.ReLU(inplace=True),
+            nn.Linear(COND_HIDDEN, 2 * sum(self.film_fields)),
+        )
+        head_type = [gspace.quotient_repr(2)] + ([gspace.trivial_repr] if config.dueling else [])
+        self.head = SteerableConv(regular(fields[0]), enn.FieldType(gspace, head_type), 3)
+        with torch.no_grad():
+            self.cond[-1].weight.mul_(0.1)  # near-identity FiLM at the start, as in ``unet``
+
+    def forward(
+        self, depth: torch.Tensor, in_hand: torch.Tensor | None, rot_idx: torch.Tensor | None
+    ) -> torch.Tensor:
+        n, h, w = depth.shape
+        before, after = self.pad
+        x = F.pad(depth.unsqueeze(1), (before, after, before, after))
+        skips = []
+        for level, (conv_a, conv_b) in enumerate(self.down):
+            if level:
+                x = F.max_pool2d(x, 2)
+            x = F.relu(conv_b(F.relu(conv_a(x), inplace=True)), inplace=True)
+            skips.append(x)
+        # Invariant global context: pooled over space, then over each field's group channels.
+        g = self.group_order
+        pooled = torch.cat([x.mean(dim=(2, 3)), x.amax(dim=(2, 3))], dim=1)
+        context = [pooled.reshape(n, -1, g).amax(dim=2)]
+        if self.in_hand is not None:
+            if in_hand is None:
+                raise ValueError("the place network needs the in-hand image")
+            context.append(self.in_hand(in_hand.unsqueeze(1)))
+        films = self.cond(torch.cat(context, dim=1)).split([2 * f for f in self.film_fields], dim=1)
+        x = _field_film(x, films[0], g)
+        for conv, skip, film in zip(self.up, reversed(skips[:-1]), films[1:], strict=True):
+            x = F.interpolate(x, scale_factor=2.0, mode="nearest")
+            x = F.relu(_field_film(conv(torch.cat([x, skip], dim=1)), film, g), inplace=True)
+        out = self.head(x)[:, :, before : before + h, before : before + w]
+        if self.config.dueling:
+            adv, value = out[:, :-1], out[:, -1:]
+            out = value + adv - adv.mean(dim=1, keepdim=True)
+        if rot_idx is None:
+            return out
+        return out.gather(1, rot_idx[:, :, None, None].expand(-1, -1, h, w))
+
+
+def _field_film(x: torch.Tensor, params: torch.Tensor, group_order: int) -> torch.Tensor:
+    """FiLM with one scale and one shift per field, shared by the field's ``group_order`` channels."""
+    scale, shift = params.chunk(2, dim=1)
+    scale = scale.repeat_interleave(group_order, dim=1)[:, :, None, None]
+    shift = shift.repeat_interleave(group_order, dim=1)[:, :, None, None]
+    return x * (1.0 + scale) + shift
+
+
+class EquiUNetQNetwork(PixelQNetwork):
+    """Pick and place equivariant U-Nets (the pick net gets global context only, never the in-hand image)."""
+
+    def __init__(self, config: NetworkConfig) -> None:
+        super().__init__(
+            config,
+            EquiUNetPrimitive(config, use_in_hand=False),
+            EquiUNetPrimitive(config, use_in_hand=True),
+        )
+
+    def export(self) -> EquiUNetQNetwork:
+        """An eval-mode copy whose convolutions are plain ``nn.Conv2d`` (for acting; not for training)."""
+        plain = copy.deepcopy(self).eval()
+        for primitive in (plain.pick, plain.place):
+            for parent in list(primitive.modules()):
+                for name, child in list(parent.named_children()):
+                    if isinstance(child, SteerableConv):
+                        setattr(parent, name, child.to_conv2d())
+        return plain

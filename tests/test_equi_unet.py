@@ -1,0 +1,141 @@
+"""The rotation-equivariant U-Net: symmetry of its Q maps, in-hand routing, caching, export, checkpoints."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from pixelds.geometry import rotate_image
+from pixelds.learning.networks import NetworkConfig, build_network, load_network, load_weights, save_network
+from pixelds.learning.networks.equi_unet import SteerableConv
+
+
+def scene(b: int, pixels: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    """Blocks of a few heights on the table and random in-hand crops (metres)."""
+    g = torch.Generator().manual_seed(seed)
+    depth = torch.zeros(b, pixels, pixels)
+    for i in range(b):
+        for _ in range(4):
+            r, c = torch.randint(5, pixels - 15, (2,), generator=g).tolist()
+            hr, wc = torch.randint(4, 10, (2,), generator=g).tolist()
+            depth[i, r : r + hr, c : c + wc] += 0.03 * torch.randint(1, 3, (1,), generator=g).item()
+    return depth, 0.03 * torch.rand(b, 24, 24, generator=g)
+
+
+@pytest.fixture(scope="module")
+def net():
+    torch.manual_seed(0)
+    return build_network(NetworkConfig(arch="equi_unet"))  # the recipes' size: 90 x 90, R = 8
+
+
+@pytest.mark.parametrize("grad", [True, False])
+@pytest.mark.parametrize("holding", [0, 1])
+def test_quarter_turn_rotates_the_q_map_and_shifts_rotations_by_half(net, holding, grad):
+    depth, in_hand = scene(2, 90)
+    hold = torch.full((2,), holding)
+    net.train(grad)
+    with torch.set_grad_enabled(grad):
+        q = net.q_all(depth, in_hand, hold).detach()
+        for quarter in (1, 2, 3):
+            turned = net.q_all(torch.rot90(depth, quarter, (1, 2)), in_hand, hold).detach()
+            # np.rot90 turns (row, col) by +90 degrees in the pixelds convention (from +row to +col),
+            # so the yaw of every action grows by quarter * pi / 2 = quarter * R / 2 rotation steps.
+            expected = torch.roll(torch.rot90(q, quarter, (2, 3)), quarter * 4, dims=1)
+            err = (turned - expected).abs().max().item()
+            assert err <= 1e-5 * max(1.0, q.abs().max().item()), (quarter, err)
+    net.train()
+    assert q.std() > 1e-4  # not a constant map
+
+
+def test_eighth_turn_shifts_rotation_channels_forward(net):
+    # Exact only on a square grid for quarter turns; at 45 degrees the map still follows the scene, and the
+    # channel shift that best explains it tells the direction: +R/4 (yaw grows with the scene's rotation).
+    depth, in_hand = scene(2, 90, seed=3)
+    net.eval()
+    with torch.no_grad():
+        q = net.q_all(depth, in_hand, torch.ones(2))
+        turned_scene = torch.tensor(np.stack([rotate_image(d.numpy(), -math.pi / 4, order=1) for d in depth]))
+        turned = net.q_all(turned_scene, in_hand, torch.ones(2))
+    net.train()
+    rotated = np.stack([[rotate_image(m, -math.pi / 4, order=1) for m in maps] for maps in q.numpy()])
+    inner = slice(25, 65)  # away from the corners that the rotation brings in from outside
+    errors = [
+        np.abs(turned.numpy() - np.roll(rotated, s, axis=1))[:, :, inner, inner].mean() for s in range(8)
+    ]
+    assert int(np.argmin(errors)) == 2, errors
+
+
+def test_pick_ignores_in_hand_and_place_uses_it(net):
+    depth, in_hand = scene(2, 90)
+    other = torch.zeros_like(in_hand)
+    pick = [net.q_all(depth, h, torch.zeros(2)) for h in (in_hand, other)]
+    place = [net.q_all(depth, h, torch.ones(2)) for h in (in_hand, other)]
+    assert torch.equal(pick[0], pick[1])
+    assert (place[0] - place[1]).abs().max() > 1e-6
+
+
+def test_state_dict_is_the_same_in_train_and_eval_mode_and_holds_only_parameters(net):
+    train_keys = set(net.train().state_dict())
+    eval_keys = set(net.eval().state_dict())
+    net.train()
+    assert train_keys == eval_keys == {n for n, _ in net.named_parameters()}
+
+
+def test_cached_filters_follow_optimizer_steps_and_loaded_weights(tmp_path: Path):
+    torch.manual_seed(1)
+    model = build_network(NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4))
+    depth, in_hand = scene(2, 32)
+    hold = torch.tensor([0, 1])
+    model.eval()
+    with torch.no_grad():
+        before = model.q_all(depth, in_hand, hold)
+        assert torch.equal(model.q_all(depth, in_hand, hold), before)  # cached filters, same result
+    saved = save_network(model, tmp_path / "ckpt")
+    model.train()
+    opt = torch.optim.SGD(model.parameters(), lr=0.1)
+    model.q_all(depth, in_hand, hold).square().mean().backward()
+    opt.step()
+    model.eval()
+    with torch.no_grad():
+        after = model.q_all(depth, in_hand, hold)
+        assert (after - before).abs().max() > 1e-6  # the step reached the cached filters
+        load_weights(model, saved)
+        torch.testing.assert_close(model.q_all(depth, in_hand, hold), before)
+
+
+def test_export_gives_plain_convolutions_with_the_same_q_maps(net):
+    depth, in_hand = scene(2, 90, seed=5)
+    hold = torch.tensor([0, 1])
+    plain = net.export()
+    assert not any(isinstance(m, SteerableConv) for m in plain.modules())
+    assert sum(isinstance(m, torch.nn.Conv2d) for m in plain.pick.modules()) == 2 * 5 + 4 + 1
+    net.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(plain.q_all(depth, in_hand, hold), net.q_all(depth, in_hand, hold))
+    net.train()
+
+
+def test_checkpoints_load_back_and_refuse_another_arch(tmp_path: Path):
+    torch.manual_seed(2)
+    model = build_network(NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4)).eval()
+    folder = save_network(model, tmp_path / "equi")
+    loaded = load_network(folder, expected_arch="equi_unet").eval()
+    depth, in_hand = scene(2, 32)
+    with torch.no_grad():
+        assert torch.equal(
+            loaded.q_all(depth, in_hand, torch.ones(2)), model.q_all(depth, in_hand, torch.ones(2))
+        )
+    with pytest.raises(ValueError, match="holds architecture 'equi_unet', expected 'unet'"):
+        load_network(folder, expected_arch="unet")
+    with pytest.raises(ValueError, match="architecture 'equi_unet'"):
+        load_weights(build_network(NetworkConfig(arch="unet", pixels=32, num_rotations=4)), folder)
+
+
+def test_channels_must_be_whole_regular_fields():
+    with pytest.raises(ValueError, match="multiple of 2 \\* num_rotations = 16"):
+        NetworkConfig(arch="equi_unet", unet_channels=24)
+    assert NetworkConfig(arch="equi_unet", num_rotations=4, unet_channels=24).unet_channels == 24
