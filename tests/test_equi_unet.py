@@ -78,6 +78,24 @@ def test_pick_ignores_in_hand_and_place_uses_it(net):
     assert (place[0] - place[1]).abs().max() > 1e-6
 
 
+def test_filters_start_at_he_scale_so_the_signal_survives_the_depth(net):
+    convs = [m for m in net.pick.modules() if isinstance(m, SteerableConv)]
+    for conv in convs:
+        weight, _ = conv.filters()
+        fan_in = weight[0].numel()
+        assert weight.std().item() == pytest.approx(math.sqrt(2.0 / fan_in), rel=1e-3)
+    depth, _ = scene(4, 90)
+    net.eval()
+    with torch.no_grad():
+        x = torch.nn.functional.pad(depth.unsqueeze(1) / net.config.height_scale, (3, 3, 3, 3))
+        stds = []
+        for level, (conv_a, conv_b) in enumerate(net.pick.down):
+            x = torch.relu(conv_b(torch.relu(conv_a(torch.nn.functional.max_pool2d(x, 2) if level else x))))
+            stds.append(x.std().item())
+    net.train()
+    assert min(stds) > 0.5 * stds[0], stds  # with e2cnn's own init the bottleneck had 1/5 of level 0
+
+
 def test_state_dict_is_the_same_in_train_and_eval_mode_and_holds_only_parameters(net):
     train_keys = set(net.train().state_dict())
     eval_keys = set(net.eval().state_dict())

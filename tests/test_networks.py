@@ -170,9 +170,17 @@ def test_one_step_rotation_of_a_rotation_symmetric_pattern(num_rotations):
 # --- shapes, routing, gradients -------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("num_rotations", [8, 4])
-@pytest.mark.parametrize("pixels", [90, 64])
-@pytest.mark.parametrize("arch", ALL_ARCHS)
+# equi_unet builds its filter bases in ~2 s; tests/test_equi_unet.py covers its 90 x 90, R = 8 size.
+SHAPE_CASES = [
+    (arch, pixels, r)
+    for arch in ALL_ARCHS
+    for pixels in (90, 64)
+    for r in (8, 4)
+    if arch != "equi_unet" or (pixels, r) == (64, 4)
+]
+
+
+@pytest.mark.parametrize("arch, pixels, num_rotations", SHAPE_CASES)
 def test_output_shapes(arch, pixels, num_rotations):
     torch.manual_seed(0)
     net = build_network(NetworkConfig(arch=arch, pixels=pixels, num_rotations=num_rotations)).eval()

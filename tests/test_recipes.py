@@ -24,6 +24,7 @@ def test_recipes_are_shipped_for_every_experiment():
     assert "quickstart.yaml" in names
     assert {f"finetune/{t}.yaml" for t in ("block_stacking", "house_building_1", "house_building_2",
                                            "house_building_3", "house_building_4")} <= names  # fmt: skip
+    assert sum(n.startswith("imitation/") for n in names) == 5
     assert (
         sum(n.startswith("thesis/4.3_") for n in names) == 4
         and sum(n.startswith("thesis/4.4_") for n in names) == 2
@@ -39,6 +40,10 @@ def test_every_shipped_recipe_resolves(path):
         assert {r.config.algo.name for r in runs} == {"dqn", "dqn_qstar", "dqn_guided", "dqn_qstar_guided",
                                                       "dagger", "adet", "adet_qstar"}  # fmt: skip
         assert runs[0].config.algo.lr == 5e-6 and runs[0].config.algo.gamma == 0.5
+    if "imitation/" in str(path):  # demonstrations only: no online phase, no live expert
+        cfg = runs[0].config
+        assert cfg.online.episodes == 0 and cfg.algo.name == "bc" and cfg.pretrain.updates > 0
+        assert cfg.datasets[0].generate.episodes == 50 and cfg.augment.copies == 9
 
 
 def _write(tmp_path, data) -> Path:

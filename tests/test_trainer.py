@@ -183,8 +183,8 @@ def test_selection_reports_the_best_network_on_selection_seeds(dataset, tmp_path
 
     import torch
 
-    from pixelds.cli.eval import find_network
     from pixelds.learning.networks import load_network
+    from pixelds.learning.run_dir import find_network
     from pixelds.typed_config import ConfigError
 
     cfg = from_dict(
@@ -232,3 +232,25 @@ def test_selection_reports_the_best_network_on_selection_seeds(dataset, tmp_path
         from_dict(TrainConfig, _cfg(dataset, **selecting, **{"eval.valid_seed_start": 1_000_000_010}))
     with pytest.raises(ConfigError, match="held-out seeds"):
         from_dict(TrainConfig, _cfg(dataset, **selecting, **{"eval.valid_seed_start": 999_999_000}))
+
+
+def test_init_starts_from_another_runs_network_and_augmentation_fills_the_buffer(dataset, tmp_path):
+    from pixelds.learning.networks import load_network
+    from pixelds.learning.run_dir import find_network
+
+    first = tmp_path / "first"
+    train(from_dict(TrainConfig, _cfg(dataset, **{"pretrain.updates": 5, "eval.final_episodes": 0})), first,
+          progress=False)  # fmt: skip
+    cfg = _cfg(dataset, **{"pretrain.updates": 0, "eval.final_episodes": 0, "init": str(first),
+                           "augment.copies": 3})  # fmt: skip
+    result = train(from_dict(TrainConfig, cfg), tmp_path / "second", progress=False)
+    a = load_network(find_network(first)).state_dict()
+    b = load_network(find_network(tmp_path / "second")).state_dict()
+    assert a.keys() == b.keys() and all(a[k].equal(b[k]) for k in a)
+    pre = result["prefill"]
+    # Every copy of a block-stacking episode fits (the cubes start well inside the workspace), so the
+    # buffer holds 1 + 3 times the dataset's transitions.
+    assert pre["copy_transitions"] == 3 * pre["transitions"] > 0
+    bad = _cfg(dataset, **{"init": str(first), "network.arch": "equi_unet"})
+    with pytest.raises(PixeldsError, match="init: .*architecture 'unet'"):
+        train(from_dict(TrainConfig, bad), tmp_path / "third", progress=False)

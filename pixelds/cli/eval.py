@@ -39,22 +39,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def find_network(path: Path) -> Path:
-    """The network folder inside a run, a checkpoint, or the folder itself.
-
-    For a run or a checkpoint that selected a network on the selection seeds (``best/``) it is that one,
-    the network the run reports; ``CHECKPOINT/network`` names the last one.
-    """
-    from pixelds.learning.run_dir import RunDir
-
-    if (path / "config.json").is_file() and (path / "model.safetensors").is_file():
-        return path
-    latest = path if (path / "network/config.json").is_file() else RunDir(path).latest_checkpoint()
-    if latest is not None:
-        return latest / "best" if (latest / "best/config.json").is_file() else latest / "network"
-    raise ValueError(f"{path}: no network checkpoint here (expected config.json + model.safetensors)")
-
-
 def run(args: argparse.Namespace) -> int:
     import pixelds
     from pixelds.data.seeds import check_eval_seed_start
@@ -69,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
         run_episodes,
     )
     from pixelds.learning.networks import load_network
+    from pixelds.learning.run_dir import find_network
     from pixelds.learning.trainer import resolve_device
 
     if args.episodes <= 0:

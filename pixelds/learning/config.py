@@ -115,6 +115,9 @@ class TrainConfig:
     task: str = "block_stacking"
     env: dict = field(default_factory=dict)  # EnvConfig options
     network: dict = field(default_factory=lambda: {"arch": "unet"})  # NetworkConfig fields
+    # Start from this network (a run folder, a checkpoint or a network folder; same arch and sizes)
+    # instead of a fresh one, e.g. to fine-tune one pretrained network in several ways.
+    init: str = ""
     algo: AlgoSection = field(default_factory=AlgoSection)
     datasets: list[DatasetSection] = field(default_factory=list)
     buffer: BufferSection = field(default_factory=BufferSection)

@@ -155,6 +155,21 @@ class RunDir:
         return path
 
 
+def find_network(path: str | Path) -> Path:
+    """The network folder inside a run, a checkpoint, or the folder itself.
+
+    For a run or a checkpoint that selected a network on the selection seeds (``best/``) it is that one,
+    the network the run reports; ``CHECKPOINT/network`` names the last one.
+    """
+    path = Path(path)
+    if (path / "config.json").is_file() and (path / "model.safetensors").is_file():
+        return path
+    latest = path if (path / "network/config.json").is_file() else RunDir(path).latest_checkpoint()
+    if latest is not None:
+        return latest / "best" if (latest / "best/config.json").is_file() else latest / "network"
+    raise ValueError(f"{path}: no network checkpoint here (expected config.json + model.safetensors)")
+
+
 def _fmt(v) -> str:
     if v is None:
         return ""

@@ -35,7 +35,7 @@ from pixelds.learning.evaluate import expert_policy, greedy_policy, run_episodes
 from pixelds.learning.networks import build_network, load_weights, save_network
 from pixelds.learning.policy import linear_schedule, select_actions
 from pixelds.learning.prefill import load_dataset_episodes, prefill, resolve_dataset
-from pixelds.learning.run_dir import RunDir
+from pixelds.learning.run_dir import RunDir, find_network
 
 
 @dataclass
@@ -100,6 +100,10 @@ class Trainer:
             # Several torch processes on few cores stall each other's spinning worker threads.
             torch.set_num_threads(cfg.threads)
         retain_freed_memory()
+        # A confident map-wide softmax over ~65k actions has probabilities below 1e-38, and their
+        # gradients then run through every backward convolution as denormals, each one a slow microcode
+        # assist: a behaviour-cloning run here slowed from 0.85 to 6.7 s per update. Flush them to zero.
+        torch.set_flush_denormal(True)
         self._loss_log: list[dict] = []
         # Its own stream, so augmentation never shifts the draws of exploration or sampling.
         self._augment_rng = np.random.default_rng([cfg.seed, 0xA6])
@@ -223,6 +227,14 @@ class Trainer:
 
         self.run.save_checkpoint(name, write)
 
+    def _load_init(self, net, target) -> None:
+        try:
+            load_weights(net, find_network(self.cfg.init))
+        except ValueError as exc:
+            raise PixeldsError(f"init: {exc}") from None
+        if target is not None:
+            target.load_state_dict(net.state_dict())
+
     def _restore(self, net, target, opt, buf: ReplayBuffer) -> bool:
         ckpt = self.run.latest_checkpoint()
         if ckpt is None:
@@ -257,6 +269,8 @@ class Trainer:
         resumed = self.resume and self._restore(net, target, opt, buf)
         if self.resume and not resumed:
             self.run.reset_metrics()  # killed before its first checkpoint: it starts over
+        if cfg.init and not resumed:
+            self._load_init(net, target)
         wall0 = self.state.wall_s - t0
         if self.state.phase == "pretrain":
             self._pretrain(net, target, opt, buf, wall0)

@@ -1,29 +1,27 @@
-# Pretrain-then-finetune on house_building_4: pre-fill the buffer with 50 expert episodes (permanent), pretrain
-# offline with ADET+Q*, then fine-tune online with the live expert guiding exploration.
-# CPU-feasible settings (fast U-Net, 0.25 updates per environment step); sweep over 3 seeds with
-#   pixelds sweep recipes/finetune/house_building_4.yaml
+# Pretrain-then-finetune on house_building_4 with what made the house-building tasks learn (README "Measured results"):
+# the rotation-equivariant U-Net, 9 SE(2) copies of each of the 45 training demonstrations (5 of the 50 are
+# the dataset's validation split), behaviour-cloning pretraining, then DAgger online: the learner acts,
+# the live expert labels every visited state, and the map-wide cross-entropy trains on all of them.
+#   pixelds sweep recipes/finetune/house_building_4.yaml threads=1 --parallel 2 --out results/finetune/house_building_4
 name: finetune-house_building_4
 task: house_building_4
 seed: 0
 seeds: [0, 1, 2]
 device: cpu
-network: {arch: unet}
-algo:
-  name: adet_qstar
-  lr: 2.0e-4
-  ce_weight: 1.0
-  batch_size: 16
+network: {arch: equi_unet}
+algo: {name: dagger, lr: 3.0e-4, batch_size: 16}
 datasets:
   - path: outputs/datasets/finetune_house_building_4
     generate: {episodes: 50, workers: 2}
     permanent: true
-pretrain: {updates: 1500, lr: 1.0e-3}
+augment: {copies: 9}
+pretrain: {updates: 2500, algo: bc, lr: 1.0e-3}
 online:
-  episodes: 500
+  episodes: 300
   workers: 1
-  updates_per_step: 0.25
-  eps_start: 0.2
+  updates_per_step: 0.5
+  eps_start: 0.0          # DAgger: the learner's own actions; the expert only labels
   eps_end: 0.0
-  eps_episodes: 300
+  eps_episodes: 1
 eval: {every: 50, episodes: 50, final_episodes: 100}
 checkpoint_every: 50

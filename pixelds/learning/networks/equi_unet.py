@@ -29,6 +29,7 @@ network into plain ``nn.Conv2d`` layers (no e2cnn at acting time).
 from __future__ import annotations
 
 import copy
+import math
 import warnings
 
 import torch
@@ -70,6 +71,14 @@ class SteerableConv(nn.Module):
                 module._non_persistent_buffers_set.add(name)  # the sampled basis is rebuilt from the types
         self.padding = kernel_size // 2
         self._cache: tuple[tuple, torch.Tensor, torch.Tensor | None] | None = None
+        with torch.no_grad():
+            # e2cnn's generalised He init gives filters of variance ~1/fan_in (0.7x He's std, and 0.16x
+            # for the scalar -> regular lifting layer): through the 15 ReLU layers of a U-Net the signal
+            # then shrinks ~100x, and some seeds sat at the uniform map's loss for 80+ updates. The
+            # filter is linear in the basis weights, so scaling them sets He's std sqrt(2 / fan_in).
+            weight, _ = self.conv.expand_parameters()
+            fan_in = weight.shape[1] * weight.shape[2] * weight.shape[3]
+            self.conv.weights.mul_(math.sqrt(2.0 / fan_in) / weight.std().clamp(min=1e-12))
 
     def train(self, mode: bool = True) -> SteerableConv:
         self.training = mode
