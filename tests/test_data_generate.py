@@ -16,8 +16,8 @@ import pytest
 import pixelds
 from pixelds.data.generate import generate
 from pixelds.data.layout import DatasetPaths, writer_lock
-from pixelds.data.seeds import EVAL_SEED_START
 from pixelds.data.spec import GenerationSpec
+from pixelds.env.seeds import EVAL_SEED_START
 from pixelds.errors import PixeldsError
 
 SPEC = GenerationSpec(task="block_stacking", env={"num_cubes": 3}, seed_start=500)

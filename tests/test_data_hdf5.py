@@ -16,8 +16,8 @@ from pixelds.data import hdf5_export
 from pixelds.data.features import HEIGHT_QUANTUM, feature_table, quantize_heights
 from pixelds.data.generate import generate
 from pixelds.data.hdf5_export import export_hdf5
-from pixelds.data.seeds import split_of
 from pixelds.data.spec import GenerationSpec
+from pixelds.env.seeds import split_of
 from pixelds.errors import PixeldsError
 
 SPEC = GenerationSpec(task="block_stacking", env={"num_cubes": 3}, seed_start=2013)

@@ -8,7 +8,7 @@ import argparse
 import json
 from pathlib import Path
 
-from pixelds.data.seeds import EVAL_SEED_START
+from pixelds.env.seeds import EVAL_SEED_START
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -41,8 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import pixelds
-    from pixelds.data.seeds import check_eval_seed_start
     from pixelds.env.config import parse_overrides
+    from pixelds.env.seeds import check_eval_seed_start
     from pixelds.learning.evaluate import (
         FAILURE_MODES,
         classify_failures,

@@ -22,9 +22,9 @@ from pathlib import Path
 from pixelds.data.features import EpisodeRecord
 from pixelds.data.layout import DatasetPaths, fault_point, read_json, write_json_atomic, writer_lock
 from pixelds.data.merge import Source, merge
-from pixelds.data.seeds import check_dataset_seed_start
 from pixelds.data.shards import ShardInfo, ShardWriter, clear_tmp, list_shards
 from pixelds.data.spec import GenerationSpec, build_metadata
+from pixelds.env.seeds import check_dataset_seed_start
 from pixelds.errors import PixeldsError
 
 

@@ -1,10 +1,12 @@
 """Writing episodes with lerobot's own ``LeRobotDataset`` API, without its measured hot spots.
 
-For our heightmaps lerobot 0.4.4 would compute, store and re-encode *per-pixel* statistics: ten 90 x 90
-arrays per episode in ``meta/episodes`` (650 KB of floats per episode, far more than the episode's own
-data), again in ``stats.json`` after every episode (170 ms of pure-Python JSON encoding), each through a
-5000-bin histogram per pixel (19 ms). pixelds summarises heightmaps and in-hand crops the way lerobot
-summarises images: over all pixels, as statistics of shape (1, 1) that broadcast over the array, with
+For our heightmaps lerobot 0.4.4 would compute *per-column* statistics: it reduces a (90, 90) feature
+over the frame axis and the first image axis only, so each episode gets ten (90,) arrays (min, max, mean,
+std, q01 ... q99: 5 KB of floats per feature, measured with ``compute_episode_stats``), one value per
+heightmap column, which means nothing for an image; they are re-encoded into ``stats.json`` after every
+episode (pure-Python JSON) and each goes through a 5000-bin histogram per column. pixelds summarises
+heightmaps and in-hand crops the way lerobot summarises images: over all pixels, as statistics of shape
+(1, 1) that broadcast over the array, with
 the same keys (min, max, mean, std, count, q01 ... q99; exact quantiles). Two more costs do no work
 for us: ``datasets.Dataset.from_dict`` fingerprints each episode's table by pickling all of it (30 ms)
 to name a cache entry that is never used, and ``embed_images`` runs a ``datasets.map`` per episode

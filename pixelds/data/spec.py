@@ -9,8 +9,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from pixelds.data.features import lerobot_features
-from pixelds.data.seeds import seed_ranges, split_of, split_rule
 from pixelds.env.config import EnvConfig
+from pixelds.env.seeds import seed_ranges, split_of, split_rule
 from pixelds.tasks.catalog import get_task
 
 FORMAT = "pixelds-dataset/1"

@@ -13,7 +13,6 @@ import numpy as np
 
 from pixelds.data.features import NO_ACTION, episode_digest
 from pixelds.data.reading import iter_episode_frames
-from pixelds.data.seeds import EVAL_SEED_START, VALID_MODULUS, VALID_REMAINDER
 from pixelds.data.spec import combined_digest
 from pixelds.data.validate_report import (
     Check,
@@ -25,6 +24,7 @@ from pixelds.data.validate_report import (
     _str_list,
     _typed_list,
 )
+from pixelds.env.seeds import EVAL_SEED_START, VALID_MODULUS, VALID_REMAINDER
 
 
 def _per_episode(ctx: _Context, name: str) -> np.ndarray:

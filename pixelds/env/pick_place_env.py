@@ -17,8 +17,8 @@ import numpy as np
 import pybullet as pb
 from gymnasium import spaces
 
-from pixelds.data.seeds import EVAL_SEED_START
 from pixelds.env.config import EnvConfig
+from pixelds.env.seeds import EVAL_SEED_START
 from pixelds.expert.abstraction import AbstractState, extract
 from pixelds.expert.grounding import Grounder, HandState, Scene
 from pixelds.expert.planner import Planner, planner_for

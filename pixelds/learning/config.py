@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from pixelds.data.seeds import EVAL_SEED_START, SEED_LIMIT, SELECTION_SEED_START
 from pixelds.env.config import EnvConfig
+from pixelds.env.seeds import EVAL_SEED_START, SEED_LIMIT, SELECTION_SEED_START
 from pixelds.learning.networks import NetworkConfig
 from pixelds.typed_config import ConfigError
 

@@ -2,7 +2,7 @@
 
 Online results use LeRobot's keys where they fit (``pc_success``, ``avg_sum_reward``, ``n_episodes``)
 plus per-episode records (seed, success, steps, discounted return). Seeds must come from the
-evaluation range (:mod:`pixelds.data.seeds`), which no dataset or training episode ever uses.
+evaluation range (:mod:`pixelds.env.seeds`), which no dataset or training episode ever uses.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pixelds.data.seeds import check_eval_seed_start
+from pixelds.env.seeds import check_eval_seed_start
 
 Policy = Callable[[dict, dict, object], np.ndarray]  # (obs, info, env) -> action
 

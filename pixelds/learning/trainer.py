@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pixelds.data.seeds import EVAL_SEED_START
+from pixelds.env.seeds import EVAL_SEED_START
 from pixelds.errors import PixeldsError
 from pixelds.learning.algorithms import ALGORITHMS, Algorithm, TensorBatch, compute_loss
 from pixelds.learning.allocator import retain_freed_memory
@@ -143,7 +143,7 @@ class Trainer:
             prioritized=cfg.buffer.prioritized,
             seed=cfg.seed,
         )
-        report = {"episodes": 0, "transitions": 0, "sources": []}
+        report = {"episodes": 0, "transitions": 0, "copy_transitions": 0, "sources": []}
         for ds, root in zip(cfg.datasets, roots, strict=True):
             r = prefill(
                 buf,
@@ -156,7 +156,7 @@ class Trainer:
             )
             report["episodes"] += r["episodes"]
             report["transitions"] += r["transitions"]
-            report["copy_transitions"] = report.get("copy_transitions", 0) + r["copy_transitions"]
+            report["copy_transitions"] += r["copy_transitions"]
             report["sources"] += r["sources"]
         return buf, report
 

@@ -10,13 +10,10 @@ jaw axis (the fingers close along it), so a gripper yaw ``theta`` puts the jaws 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 import pybullet as pb
 
-if TYPE_CHECKING:
-    from pixelds.sim.world import PhysicsConfig
+from pixelds.sim.physics import PhysicsConfig
 
 FINGER_LENGTH = 0.04
 FINGER_HALF = (0.003, 0.01, FINGER_LENGTH / 2)  # thickness (jaw axis), width, length

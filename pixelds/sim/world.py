@@ -17,20 +17,8 @@ import pybullet as pb
 from pixelds.geometry import Workspace
 from pixelds.sim.gripper import Gripper
 from pixelds.sim.heightmap import quat_to_matrix, render_heightmap
+from pixelds.sim.physics import PhysicsConfig
 from pixelds.sim.shapes import COLORS, SHAPES, Kind, Shape
-
-TIME_STEP = 1.0 / 240.0
-
-
-@dataclass(frozen=True)
-class PhysicsConfig:
-    """Simulation constants; the defaults are what the tests and benchmarks use."""
-
-    time_step: float = TIME_STEP
-    solver_iterations: int = 20
-    object_friction: float = 0.6
-    finger_friction: float = 1.2
-    settle_max_steps: int = 150
 
 
 @dataclass
