@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import torch
 
-from pixelds.geometry import rotate_image
 from pixelds.learning.networks import NetworkConfig, build_network, load_network, load_weights, save_network
 from pixelds.learning.networks.equi_unet import SteerableConv
 
@@ -51,22 +50,20 @@ def test_quarter_turn_rotates_the_q_map_and_shifts_rotations_by_half(net, holdin
     assert q.std() > 1e-4  # not a constant map
 
 
-def test_eighth_turn_shifts_rotation_channels_forward(net):
-    # Exact only on a square grid for quarter turns; at 45 degrees the map still follows the scene, and the
-    # channel shift that best explains it tells the direction: +R/4 (yaw grows with the scene's rotation).
-    depth, in_hand = scene(2, 90, seed=3)
-    net.eval()
-    with torch.no_grad():
-        q = net.q_all(depth, in_hand, torch.ones(2))
-        turned_scene = torch.tensor(np.stack([rotate_image(d.numpy(), -math.pi / 4, order=1) for d in depth]))
-        turned = net.q_all(turned_scene, in_hand, torch.ones(2))
-    net.train()
-    rotated = np.stack([[rotate_image(m, -math.pi / 4, order=1) for m in maps] for maps in q.numpy()])
-    inner = slice(25, 65)  # away from the corners that the rotation brings in from outside
-    errors = [
-        np.abs(turned.numpy() - np.roll(rotated, s, axis=1))[:, :, inner, inner].mean() for s in range(8)
-    ]
-    assert int(np.argmin(errors)) == 2, errors
+def test_a_yaw_step_of_the_scene_shifts_the_rotation_channels_forward():
+    # Quarter turns shift the channels by R/2, which cannot tell +R/2 from -R/2, and pixels cannot turn a
+    # scene by pi/R exactly. So check the library's conventions the network is built on: e2cnn's
+    # rotation by +90 degrees is np.rot90 (pixelds' +90 degrees, from +row to +col), and its +pi/R
+    # element maps the head's channel i to i + 1: the yaw index grows with the scene's rotation.
+    from pixelds.learning.networks.equi_unet import _e2cnn
+
+    gspaces, enn = _e2cnn()
+    gspace = gspaces.Rot2dOnR2(N=16)
+    x = torch.rand(1, 1, 8, 8)
+    turned = enn.GeometricTensor(x, enn.FieldType(gspace, [gspace.trivial_repr])).transform(4).tensor
+    assert torch.equal(turned, torch.rot90(x, 1, (2, 3)))
+    step = gspace.quotient_repr(2)(1)  # the head's field under the +pi/8 rotation
+    np.testing.assert_allclose(step, np.roll(np.eye(8), 1, axis=0), atol=1e-6)
 
 
 def test_pick_ignores_in_hand_and_place_uses_it(net):

@@ -54,8 +54,8 @@ def small(arch: str, **kw) -> NetworkConfig:
 # --- config ---------------------------------------------------------------------------------------------
 
 
-def test_registry_names_the_thesis_architectures_and_the_fast_one():
-    assert set(REGISTRY) == set(ARCHITECTURES) == set(FCN_ARCHITECTURES) | {"unet"}
+def test_registry_names_the_thesis_architectures_and_the_fast_ones():
+    assert set(REGISTRY) == set(ARCHITECTURES) == set(FCN_ARCHITECTURES) | {"unet", "equi_unet"}
     assert FCN_ARCHITECTURES == ("fcn_inhand", "fcn_inhand_global", "fcn_dynamic", "fcn_dynamic_pyramid")
 
 

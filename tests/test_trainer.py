@@ -248,9 +248,8 @@ def test_init_starts_from_another_runs_network_and_augmentation_fills_the_buffer
     b = load_network(find_network(tmp_path / "second")).state_dict()
     assert a.keys() == b.keys() and all(a[k].equal(b[k]) for k in a)
     pre = result["prefill"]
-    # Every copy of a block-stacking episode fits (the cubes start well inside the workspace), so the
-    # buffer holds 1 + 3 times the dataset's transitions.
-    assert pre["copy_transitions"] == 3 * pre["transitions"] > 0
+    # Three copies per episode, fewer only for an episode whose copies kept leaving the workspace.
+    assert 2 * pre["transitions"] < pre["copy_transitions"] <= 3 * pre["transitions"]
     bad = _cfg(dataset, **{"init": str(first), "network.arch": "equi_unet"})
     with pytest.raises(PixeldsError, match="init: .*architecture 'unet'"):
         train(from_dict(TrainConfig, bad), tmp_path / "third", progress=False)
