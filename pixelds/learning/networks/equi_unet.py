@@ -39,7 +39,7 @@ from torch import nn
 from .base import PixelQNetwork, PrimitiveQNet
 from .config import NetworkConfig
 from .rotation import pad_amounts
-from .unet import COND_HIDDEN, IN_HAND_EMBED, InHandEmbedding
+from .unet import IN_HAND_EMBED, InHandEmbedding, film_conditioning
 
 
 def _e2cnn():
@@ -160,11 +160,7 @@ class EquiUNetPrimitive(PrimitiveQNet):
         self.film_fields = [fields[depth], *reversed(fields[:depth])]
         self.in_hand = InHandEmbedding(config.in_hand_size) if use_in_hand else None
         cond_in = 2 * fields[depth] + (IN_HAND_EMBED if use_in_hand else 0)
-        self.cond = nn.Sequential(
-            nn.Linear(cond_in, COND_HIDDEN),
-            nn.ReLU(inplace=True),
-            nn.Linear(COND_HIDDEN, 2 * sum(self.film_fields)),
-        )
+        self.cond = film_conditioning(cond_in, sum(self.film_fields))
         head_type = [gspace.quotient_repr(2)] + ([gspace.trivial_repr] if config.dueling else [])
         self.head = SteerableConv(regular(fields[0]), enn.FieldType(gspace, head_type), 3)
         with torch.no_grad():

@@ -58,6 +58,15 @@ class InHandEmbedding(nn.Sequential):
         )
 
 
+def film_conditioning(context: int, films: int) -> nn.Sequential:
+    """MLP from a context vector to a (scale, shift) pair for each of ``films`` FiLM targets."""
+    return nn.Sequential(
+        nn.Linear(context, COND_HIDDEN),
+        nn.ReLU(inplace=True),
+        nn.Linear(COND_HIDDEN, 2 * films),
+    )
+
+
 class UNetPrimitive(PrimitiveQNet):
     """One primitive's U-Net: (n, H, W) normalised heights -> (n, R, H, W) Q maps in one pass."""
 
@@ -77,11 +86,7 @@ class UNetPrimitive(PrimitiveQNet):
         self.film_widths = [widths[depth], *reversed(widths[:depth])]
         self.in_hand = InHandEmbedding(config.in_hand_size) if use_in_hand else None
         cond_in = 2 * widths[depth] + (IN_HAND_EMBED if use_in_hand else 0)
-        self.cond = nn.Sequential(
-            nn.Linear(cond_in, COND_HIDDEN),
-            nn.ReLU(inplace=True),
-            nn.Linear(COND_HIDDEN, 2 * sum(self.film_widths)),
-        )
+        self.cond = film_conditioning(cond_in, sum(self.film_widths))
         self.head = nn.Conv2d(widths[0], r + int(config.dueling), 1)
         init_relu_(self)
         with torch.no_grad():
