@@ -72,7 +72,8 @@ def test_overrides_variants_and_seeds(tmp_path):
     data = load_recipe(ROOT / "quickstart.yaml", ["algo.lr=1e-4", "online.episodes=7"])
     cfg = resolve(data, seed=2)
     assert cfg.algo.lr == 1e-4 and cfg.online.episodes == 7 and cfg.seed == 2
-    assert cfg.online.seed_start == 2_000_000  # seeds see different training episodes
+    # Seeds see different training episodes, and none of them replays a dataset's (those start at 0).
+    assert cfg.online.seed_start == 500_000_000 + 2_000_000
     thesis = load_recipe(next(p for p in RECIPES if p.name == "4.3_house_building_1.yaml"))
     assert resolve(thesis, "dagger").algo.name == "dagger"
     with pytest.raises(ConfigError, match="variant 'nope' is not in the recipe"):

@@ -81,37 +81,60 @@ def test_online_finetuning_logs_every_episode_and_checkpoints(dataset, tmp_path)
     assert len(ckpts) == 2  # the last two are kept
 
 
-def test_resume_after_sigkill_continues_from_the_last_checkpoint(dataset, tmp_path):
-    recipe = tmp_path / "recipe.yaml"
-    cfg = _cfg(dataset, **{"algo.name": "dqn_qstar_guided", "pretrain.updates": 10, "online.episodes": 8,
-                           "online.workers": 0, "eval.final_episodes": 2, "checkpoint_every": 2})  # fmt: skip
-    recipe.write_text(yaml.safe_dump(cfg))
-    run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "pixelds.cli.main", "train", str(recipe), "--out", str(run), "--quiet"]
+def _kill_when(cmd: list[str], run: Path, ready, what: str) -> str:
+    """Start ``cmd``, SIGKILL it once ``ready(LATEST checkpoint name)``; the checkpoint it died after."""
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    latest = run / "checkpoints/LATEST"
     deadline = time.time() + 240
     try:
         while time.time() < deadline:
-            latest = run / "checkpoints/LATEST"
-            if latest.is_file() and latest.read_text().strip().endswith("0000004"):
+            if latest.is_file() and ready(latest.read_text().strip()):
                 break
-            time.sleep(0.2)
+            if proc.poll() is not None:
+                pytest.fail(f"the run ended before {what}")
+            time.sleep(0.05)
         else:
-            pytest.fail("no checkpoint after 4 episodes")
+            pytest.fail(f"no checkpoint {what} within 240 s")
     finally:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-    before = (run / "checkpoints/LATEST").read_text().strip()
-    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
-    import csv
+    return latest.read_text().strip()
 
-    rows = [r for r in csv.DictReader((run / "metrics.csv").open()) if r["phase"] == "online"]
-    assert [int(x["episode"]) for x in rows] == list(range(1, 9)), before
+
+def test_sigkill_in_pretraining_and_online_resumes_counting_each_update_and_episode_once(dataset, tmp_path):
+    import csv
     import json
 
+    recipe = tmp_path / "recipe.yaml"
+    cfg = _cfg(dataset, **{"algo.name": "dqn_qstar_guided", "pretrain.updates": 200,
+                           "pretrain.checkpoint_every": 20, "online.episodes": 8, "online.workers": 0,
+                           "eval.final_episodes": 2, "checkpoint_every": 2})  # fmt: skip
+    recipe.write_text(yaml.safe_dump(cfg))
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "pixelds.cli.main", "train", str(recipe), "--out", str(run), "--quiet"]
+    # ckpt-UPDATES-EPISODE: killed after a mid-pretraining checkpoint, then after online episode 4.
+    mid_pretraining = lambda n: n.endswith("-0000000") and int(n.split("-")[1]) >= 40  # noqa: E731
+    died = _kill_when(cmd, run, mid_pretraining, "in pretraining")
+    assert 40 <= int(died.split("-")[1]) < 200, died
+    pretrain_rows = [r for r in csv.DictReader((run / "metrics.csv").open()) if r["phase"] == "pretrain"]
+    assert pretrain_rows and int(pretrain_rows[-1]["updates"]) < 200  # it really died mid-pretraining
+    died = _kill_when(cmd + ["--resume"], run, lambda n: n.endswith("0000004"), "after online episode 4")
+    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+
+    rows = list(csv.DictReader((run / "metrics.csv").open()))
+    pretrain = [int(x["updates"]) for x in rows if x["phase"] == "pretrain"]
+    assert pretrain == list(range(10, 201, 10))  # logged every 10 updates (200 / 20), each once
+    online = [int(x["episode"]) for x in rows if x["phase"] == "online"]
+    assert online == list(range(1, 9)), died
+    walls = [float(x["wall_s"]) for x in rows]
+    assert walls == sorted(walls) and walls[0] > 0  # the clock counts on across both resumes
     info = json.loads((run / "eval_info.json").read_text())
-    assert info["resumed"] is True and info["state"]["episode"] == 8
+    state = info["state"]
+    assert info["resumed"] is True and state["episode"] == 8 and state["pretrain_updates"] == 200
+    online_updates = [int(x["updates"]) for x in rows if x["phase"] == "online"]
+    assert online_updates == sorted(online_updates) and online_updates[0] >= 200
+    assert state["updates"] >= online_updates[-1] and info["wall_s"] >= walls[-1]
 
 
 def test_bad_configs_are_refused_with_the_key_named(dataset, tmp_path):

@@ -1,6 +1,8 @@
 """Seed ranges: every episode is defined by its seed, and dataset seeds never meet evaluation seeds.
 
 * Dataset (training and validation) seeds: ``0 <= seed < EVAL_SEED_START``.
+* Online training episodes start at ``ONLINE_SEED_START`` (a run with seed s adds s * 1,000,000), so
+  the learner's own episodes are new scenes rather than replays of a dataset's (datasets start at 0).
 * Evaluation seeds: ``EVAL_SEED_START <= seed < SEED_LIMIT``. ``pixelds generate`` refuses them and
   ``pixelds eval`` refuses anything else, so a policy is never scored on an episode it was trained on.
 * Selection seeds (``SELECTION_SEED_START`` on, inside the evaluation range, far from the test seeds
@@ -14,6 +16,7 @@
 from __future__ import annotations
 
 EVAL_SEED_START = 1_000_000_000
+ONLINE_SEED_START = 500_000_000
 SEED_LIMIT = 2**31 - 1
 SELECTION_SEED_START = 1_500_000_000
 VALID_MODULUS = 10

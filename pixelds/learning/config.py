@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from pixelds.env.config import EnvConfig
-from pixelds.env.seeds import EVAL_SEED_START, SEED_LIMIT, SELECTION_SEED_START
+from pixelds.env.seeds import EVAL_SEED_START, ONLINE_SEED_START, SEED_LIMIT, SELECTION_SEED_START
 from pixelds.learning.networks import NetworkConfig
 from pixelds.typed_config import ConfigError
 
@@ -70,6 +70,9 @@ class PretrainSection:
     updates: int = 0  # offline updates on the pre-filled buffer before any online episode
     algo: str | None = None  # None: the main algorithm; e.g. "bc" for behaviour-cloning pretraining
     lr: float | None = None
+    # Offline updates between checkpoints (0: only at the end). Thesis-scale pretraining is thousands of
+    # updates; a kill loses at most this many. Cheap: the pre-fill is rebuilt, not saved (unless save_buffer).
+    checkpoint_every: int = 200
 
 
 @dataclass(frozen=True)
@@ -83,7 +86,7 @@ class OnlineSection:
     eps_end: float = 0.0
     eps_episodes: int = 10_000
     noise_c: float = 0.1  # Gaussian exploration noise N(0, (c * eps)^2) on the Q map
-    seed_start: int = 0  # first training-episode seed
+    seed_start: int = ONLINE_SEED_START  # first training-episode seed (past any dataset's seeds)
 
 
 @dataclass(frozen=True)
@@ -157,6 +160,8 @@ class TrainConfig:
         for key, name in (("algo.name", self.algo.name), ("pretrain.algo", self.pretrain.algo)):
             if name is not None and name not in ALGORITHMS:
                 raise ConfigError(f"{key}: unknown algorithm {name!r}; valid: {', '.join(ALGORITHMS)}")
+        if self.pretrain.checkpoint_every < 0:
+            raise ConfigError("pretrain.checkpoint_every: must be >= 0 (0: checkpoint only at the end)")
         if self.augment.copies < 0 or self.augment.max_shift < 0:
             raise ConfigError("augment: copies and max_shift must be >= 0")
         if self.online.exploration not in ("auto", "noise", "guided", "none"):

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from pixelds.env.seeds import ONLINE_SEED_START
 from pixelds.learning.config import TrainConfig
 from pixelds.typed_config import ConfigError, apply_overrides, from_dict, load_yaml
 
@@ -47,7 +48,7 @@ def resolve(data: dict, variant: str | None = None, seed: int | None = None) -> 
         data["seed"] = seed
         online = dict(data.get("online") or {})
         # Different seeds see different training episodes (evaluation seeds stay the same).
-        online["seed_start"] = int(online.get("seed_start", 0)) + 1_000_000 * seed
+        online["seed_start"] = int(online.get("seed_start", ONLINE_SEED_START)) + 1_000_000 * seed
         data["online"] = online
     return from_dict(TrainConfig, data)
 

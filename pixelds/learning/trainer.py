@@ -7,8 +7,8 @@
    gradient updates per environment step, target syncs, gradient clipping, eps annealed per episode.
 4. Held-out evaluation every ``eval.every`` episodes and at the end (``eval_info.json``).
 
-Checkpoints every ``checkpoint_every`` episodes (and after pretraining) make ``resume=True`` continue a
-killed run from its last checkpoint.
+Checkpoints every ``pretrain.checkpoint_every`` offline updates, after pretraining and every
+``checkpoint_every`` online episodes make ``resume=True`` continue a killed run from its last checkpoint.
 """
 
 from __future__ import annotations
@@ -105,6 +105,7 @@ class Trainer:
         # assist: a behaviour-cloning run here slowed from 0.85 to 6.7 s per update. Flush them to zero.
         torch.set_flush_denormal(True)
         self._loss_log: list[dict] = []
+        self._wall0 = -time.perf_counter()
         # Its own stream, so augmentation never shifts the draws of exploration or sampling.
         self._augment_rng = np.random.default_rng([cfg.seed, 0xA6])
         self._best_net = None  # copy of the best network on the selection seeds (eval.valid_episodes)
@@ -195,8 +196,12 @@ class Trainer:
         return out
 
     # ------------------------------------------------------------------ checkpoints
+    def _elapsed(self) -> float:
+        return time.perf_counter() + self._wall0
+
     def _checkpoint(self, net, target, opt, buf: ReplayBuffer) -> None:
         s = self.state
+        s.wall_s = self._elapsed()
         name = f"ckpt-{s.updates:09d}-{s.episode:07d}"
 
         env = dict(self.cfg.env)
@@ -271,19 +276,21 @@ class Trainer:
             self.run.reset_metrics()  # killed before its first checkpoint: it starts over
         if cfg.init and not resumed:
             self._load_init(net, target)
-        wall0 = self.state.wall_s - t0
+        # wall_s counts on from the checkpoint's: monotone across resumes (time lost to a kill after the
+        # last checkpoint is not counted, as its metrics rows are dropped too).
+        self._wall0 = self.state.wall_s - t0
         if self.state.phase == "pretrain":
-            self._pretrain(net, target, opt, buf, wall0)
+            self._pretrain(net, target, opt, buf)
             if cfg.eval.every > 0 and cfg.online.episodes > 0:
-                self._log_eval_point(net, wall0, test=True)  # the curve's first point: before online
+                self._log_eval_point(net, test=True)  # the curve's first point: before online
             self.state.phase = "online"
             self._checkpoint(net, target, opt, buf)
         if self.state.phase == "online":
             if cfg.online.episodes > self.state.episode:
-                self._online(net, target, opt, buf, wall0)
+                self._online(net, target, opt, buf)
             if cfg.eval.valid_episodes > 0 and self._scored_updates != self.state.updates:
                 # Updates after the last evaluation made a network no evaluation has seen: the last one.
-                self._log_eval_point(net, wall0, test=False)
+                self._log_eval_point(net, test=False)
             self.state.phase = "done"
             self._checkpoint(net, target, opt, buf)
         result = self._final_eval(net)
@@ -291,12 +298,12 @@ class Trainer:
             prefill=prefill_report,
             resumed=resumed,
             state=asdict(self.state),
-            wall_s=time.perf_counter() + wall0,
+            wall_s=self._elapsed(),
         )
         self.run.write_json("eval_info.json", result)
         return result
 
-    def _pretrain(self, net, target, opt, buf, wall0: float) -> None:
+    def _pretrain(self, net, target, opt, buf) -> None:
         from tqdm import tqdm
 
         cfg = self.cfg
@@ -327,14 +334,17 @@ class Trainer:
                         "env_steps": 0,
                         "updates": self.state.updates,
                         **losses,
-                        "wall_s": time.perf_counter() + wall0,
+                        "wall_s": self._elapsed(),
                     }
                 )
+            every = cfg.pretrain.checkpoint_every
+            if every > 0 and self.state.pretrain_updates % every == 0 and self.state.pretrain_updates < total:
+                self._checkpoint(net, target, opt, buf)  # the one at the end follows in train()
         bar.close()
         for g in opt.param_groups:
             g["lr"] = cfg.algo.lr
 
-    def _online(self, net, target, opt, buf, wall0: float) -> None:
+    def _online(self, net, target, opt, buf) -> None:
         from tqdm import tqdm
 
         cfg, on = self.cfg, self.cfg.online
@@ -394,7 +404,7 @@ class Trainer:
                     ep["rewards"].append(float(r))
                     ep["expert"].append(bool(e))
                     if term or trunc:
-                        row = self._finish_episode(buf, episodes.pop(i), bool(term), eps, successes, wall0)
+                        row = self._finish_episode(buf, episodes.pop(i), bool(term), eps, successes)
                         idle.append(i)
                         bar.update(1)
                         bar.set_postfix(
@@ -409,9 +419,7 @@ class Trainer:
             pool.close()
             bar.close()
 
-    def _finish_episode(
-        self, buf, ep: dict, terminal: bool, eps: float, successes: list, wall0: float
-    ) -> dict:
+    def _finish_episode(self, buf, ep: dict, terminal: bool, eps: float, successes: list) -> dict:
         """Store a finished episode in the buffer; its metrics row."""
         on = self.cfg.online
         infos = ep["info"]
@@ -444,7 +452,7 @@ class Trainer:
             "length": len(ep["actions"]),
             "eps": eps,
             **self._drain_losses(),
-            "wall_s": time.perf_counter() + wall0,
+            "wall_s": self._elapsed(),
         }
         return row
 
@@ -456,7 +464,6 @@ class Trainer:
             self._score_for_selection(net, row)
         self.run.append_metrics(row)
         if cfg.checkpoint_every > 0 and s.episode % cfg.checkpoint_every == 0:
-            s.wall_s = row["wall_s"]
             self._checkpoint(net, target, opt, buf)
 
     # ------------------------------------------------------------------ evaluation
@@ -475,7 +482,7 @@ class Trainer:
             net.train()
             env.close()
 
-    def _log_eval_point(self, net, wall0: float, test: bool) -> None:
+    def _log_eval_point(self, net, test: bool) -> None:
         """A metrics row outside an episode: test-seed success (``test``) and the selection score."""
         s = self.state
         row: dict = {"phase": "eval", "episode": s.episode, "env_steps": s.env_steps, "updates": s.updates}
@@ -483,7 +490,7 @@ class Trainer:
             summary = self.evaluate(net, self.cfg.eval.episodes)
             row.update(eval_success=summary["pc_success"] / 100, eval_episodes=summary["n_episodes"])
         self._score_for_selection(net, row)
-        row["wall_s"] = time.perf_counter() + wall0
+        row["wall_s"] = self._elapsed()
         self.run.append_metrics(row)
 
     def _score_for_selection(self, net, row: dict) -> None:
