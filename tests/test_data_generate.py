@@ -216,6 +216,28 @@ def test_sigkill_then_resume_gives_the_same_dataset(tmp_path, baseline, fault):
     assert not (root / ".pixelds/shards").exists() or not any((root / ".pixelds/shards").iterdir())
 
 
+@pytest.mark.parametrize(
+    ("fault", "says"),
+    [("worker_start:1:raise", "could not start: InjectedFault"), ("worker_start:1", "died 4 times")],
+    ids=["start-up-error", "killed-at-start"],
+)
+def test_workers_that_cannot_start_end_the_command_in_one_line_and_leave_the_dataset(
+    tmp_path, baseline, fault, says
+):
+    import shutil
+
+    root = tmp_path / "extended"
+    shutil.copytree(baseline, root)
+    before = _meta(root)
+    r = _cli(root, "--resume", "--episodes", str(N + 4), fault=fault)  # a hang fails on the timeout
+    assert r.returncode == 1, r.stderr[-2000:]
+    assert r.stderr.strip().count("\n") == 0 and says in r.stderr, r.stderr[-2000:]
+    assert _meta(root) == before
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    assert LeRobotDataset("local/block_stacking", root=root).num_episodes == N
+
+
 def test_cli_reports_bad_input_in_one_line(tmp_path):
     r = subprocess.run(
         [

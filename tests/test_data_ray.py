@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -56,3 +57,25 @@ def test_ray_shards_skip_finished_ones_and_merge_to_the_local_result(local_ray, 
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     assert LeRobotDataset("local/x", root=root).num_episodes == N
+
+
+def test_a_ray_task_that_fails_or_loses_its_worker_ends_the_run_in_one_line(local_ray, tmp_path, monkeypatch):
+    import os
+
+    import pixelds.data.ray_backend as ray_backend
+    from pixelds.errors import PixeldsError
+
+    def no_simulator(*args):  # a local function: Ray ships it by value, as it does the real task
+        raise ModuleNotFoundError("No module named 'pybullet'")
+
+    def dies(*args):
+        os._exit(1)
+
+    for body, says in ((no_simulator, "failed: ModuleNotFoundError: No module named 'pybullet'"),
+                       (dies, "lost its worker 3 times")):  # fmt: skip
+        monkeypatch.setattr(ray_backend, "roll_out_range", body)
+        root = tmp_path / body.__name__
+        with pytest.raises(PixeldsError, match=re.escape(says)) as err:
+            generate(SPEC, N, root, backend="ray", shards=2, progress=False)
+        assert "\n" not in str(err.value)
+        assert not (root / "meta").exists()  # nothing half-written where a dataset would be

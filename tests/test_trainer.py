@@ -4,6 +4,7 @@ configs refused with one clear line."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -135,6 +136,25 @@ def test_sigkill_in_pretraining_and_online_resumes_counting_each_update_and_epis
     online_updates = [int(x["updates"]) for x in rows if x["phase"] == "online"]
     assert online_updates == sorted(online_updates) and online_updates[0] >= 200
     assert state["updates"] >= online_updates[-1] and info["wall_s"] >= walls[-1]
+
+
+@pytest.mark.parametrize(
+    ("fault", "says"),
+    [
+        ("worker_start:1:raise", "worker 0 could not start: InjectedFault"),
+        ("worker_start:1", "died (exit code -9)"),
+    ],
+    ids=["start-up-error", "killed-at-start"],
+)
+def test_online_workers_that_cannot_start_end_the_run_with_one_line(
+    dataset, tmp_path, monkeypatch, fault, says
+):
+    cfg = _cfg(dataset, **{"algo.name": "dagger", "pretrain.updates": 0, "online.episodes": 2,
+                           "online.workers": 1, "eval.final_episodes": 0})  # fmt: skip
+    monkeypatch.setenv("PIXELDS_FAULT", fault)  # the spawned simulator inherits it, this process ignores it
+    with pytest.raises(PixeldsError, match=re.escape(says)) as err:
+        train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
+    assert "\n" not in str(err.value)
 
 
 def test_bad_configs_are_refused_with_the_key_named(dataset, tmp_path):

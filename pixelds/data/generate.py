@@ -11,21 +11,20 @@ any number of workers. The dataset holds the first ``episodes`` kept episodes in
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 import shutil
 import time
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pixelds.data.features import EpisodeRecord
-from pixelds.data.layout import DatasetPaths, fault_point, read_json, write_json_atomic, writer_lock
+from pixelds.data.layout import DatasetPaths, read_json, write_json_atomic, writer_lock
 from pixelds.data.merge import Source, merge
+from pixelds.data.rollout_pool import RolloutPool
 from pixelds.data.shards import ShardInfo, ShardWriter, clear_tmp, list_shards
 from pixelds.data.spec import GenerationSpec, build_metadata
 from pixelds.env.seeds import check_dataset_seed_start
 from pixelds.errors import PixeldsError
+from pixelds.faults import fault_point
 
 
 @dataclass
@@ -43,30 +42,6 @@ class GenerateResult:
     merge_s: float = 0.0
     startup_s: float = 0.0  # starting the workers and importing lerobot (overlapped)
     notes: list[str] = field(default_factory=list)
-
-
-# ----------------------------------------------------------------------------- workers
-_WORKER_ENV = None
-
-
-def _init_worker(spec_dict: dict) -> None:
-    global _WORKER_ENV
-    import pixelds
-
-    # Simulators yield the CPU to the single writer, so episodes never pile up waiting to be stored:
-    # on a machine with as many workers as cores, the writer keeps up and the workers use the rest.
-    os.nice(5)
-
-    spec = GenerationSpec.from_dict(spec_dict)
-    _WORKER_ENV = pixelds.make(spec.task, **spec.env)
-
-
-def _rollout(seed: int) -> tuple[EpisodeRecord, float]:
-    from pixelds.data.features import rollout_expert
-
-    t = time.perf_counter()
-    rec = rollout_expert(_WORKER_ENV, seed)
-    return rec, time.perf_counter() - t
 
 
 # ----------------------------------------------------------------------------- checks and recovery
@@ -135,28 +110,26 @@ def _run_local(
     from tqdm import tqdm
 
     features, task_text = spec.features(), spec.task_text()
-    ctx = mp.get_context("spawn")  # no inherited PyBullet state or dataset lock in the workers
     max_in_flight = 2 * workers + 2
     bar = tqdm(total=need, desc=f"{spec.task}", unit="ep", disable=not progress, smoothing=0.1)
     kept = 0
     t_start = time.perf_counter()
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(spec.to_dict(),)) as pool:
-        window: deque = deque()
+    with RolloutPool(spec, workers) as pool:
         seed = next_seed
-        while len(window) < max_in_flight and len(window) < need:
-            window.append(pool.apply_async(_rollout, (seed,)))
+        while len(pool) < max_in_flight and len(pool) < need:
+            pool.submit(seed)
             seed += 1
         import lerobot.datasets.lerobot_dataset  # noqa: F401 - slow first import, overlapped with worker start-up
 
-        window[0].wait()
+        pool.wait_first()
         result.startup_s += time.perf_counter() - t_start
         writer = ShardWriter(paths, features, task_text, repo_id, next_seed)
         while kept < need:
-            while len(window) < max_in_flight and kept + len(window) < need:
-                window.append(pool.apply_async(_rollout, (seed,)))
+            while len(pool) < max_in_flight and kept + len(pool) < need:
+                pool.submit(seed)
                 seed += 1
             t0 = time.perf_counter()
-            rec, sim_s = window.popleft().get()
+            rec, sim_s = pool.next()
             fault_point("rollout")
             t1 = time.perf_counter()
             keep = rec.success or spec.keep_failures
@@ -179,7 +152,6 @@ def _run_local(
         if writer.info.seed_stop > writer.info.seed_start:
             writer.commit()
         result.write_s += time.perf_counter() - t1
-        pool.terminate()
     bar.close()
     result.new_episodes = kept
 

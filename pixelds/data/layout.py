@@ -136,25 +136,3 @@ def writer_lock(paths: DatasetPaths) -> Iterator[None]:
         yield
     finally:
         os.close(fd)
-
-
-_fault_hits: dict[str, int] = {}
-
-
-def fault_point(name: str) -> None:
-    """Crash-test hook: ``PIXELDS_FAULT=name:k`` SIGKILLs this process the k-th time it gets here.
-
-    The kill tests use it to stop the writer at exact moments (mid-episode, mid-write, before
-    finalize, mid-swap); it does nothing unless that variable is set.
-    """
-    spec = os.environ.get("PIXELDS_FAULT")
-    if not spec:
-        return
-    want, _, count = spec.partition(":")
-    if want != name:
-        return
-    _fault_hits[name] = _fault_hits.get(name, 0) + 1
-    if _fault_hits[name] >= int(count or 1):
-        import signal
-
-        os.kill(os.getpid(), signal.SIGKILL)

@@ -22,6 +22,9 @@ from pathlib import Path
 from pixelds.data.layout import DatasetPaths
 from pixelds.data.shards import ShardInfo, list_shards, shard_name
 from pixelds.data.spec import GenerationSpec
+from pixelds.errors import PixeldsError
+
+MAX_RETRIES = 2  # a task whose worker process dies is retried this often, then the run stops
 
 
 def plan_ranges(base: int, need: int, shards: int) -> list[tuple[int, int]]:
@@ -71,6 +74,19 @@ def _unpack(paths: DatasetPaths, blob: bytes) -> ShardInfo:
     return ShardInfo.load(paths.shards / name)
 
 
+def _task_failure(exc: Exception, seed_start: int, seed_stop: int) -> str:
+    """One line for a Ray task that raised or whose worker died (Ray's own text carries a traceback)."""
+    where = f"the Ray task rolling out seeds [{seed_start}, {seed_stop})"
+    cause = getattr(exc, "cause", None)
+    if cause is not None:  # the task raised: name the original error
+        first = str(cause).strip().splitlines()[0] if str(cause).strip() else ""
+        return f"{where} failed: {type(cause).__name__}: {first}; committed shards are kept"
+    return (
+        f"{where} lost its worker {MAX_RETRIES + 1} times ({type(exc).__name__}: killed, out of memory or "
+        "crashed in the simulator); committed shards are kept, rerun with --resume"
+    )
+
+
 def run_ray(
     paths: DatasetPaths,
     spec: GenerationSpec,
@@ -88,7 +104,7 @@ def run_ray(
 
     if not ray.is_initialized():
         ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
-    task = ray.remote(num_cpus=1)(roll_out_range)
+    task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(roll_out_range)
     start = base
     remaining = need
     while remaining > 0:
@@ -105,7 +121,12 @@ def run_ray(
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
-                blob, timing = ray.get(ref)
+                try:
+                    blob, timing = ray.get(ref)
+                except ray.exceptions.RayError as exc:
+                    for other in pending:
+                        ray.cancel(other, force=True)
+                    raise PixeldsError(_task_failure(exc, *pending[ref])) from None
                 info = _unpack(paths, blob)
                 del pending[ref]
                 result.simulate_s += timing["simulate_s"]

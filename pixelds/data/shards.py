@@ -14,8 +14,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from pixelds.data.features import FPS, EpisodeRecord
-from pixelds.data.layout import DatasetPaths, fault_point, read_json, write_json_atomic
+from pixelds.data.layout import DatasetPaths, read_json, write_json_atomic
 from pixelds.data.lerobot_io import fast_save
+from pixelds.faults import fault_point
 
 SHARD_JSON = "shard.json"
 

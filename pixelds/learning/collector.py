@@ -2,7 +2,8 @@
 
 The learner picks actions for all envs in one network pass, then every worker simulates its step in
 parallel (the thesis ran 5 simulators). ``workers=0`` keeps a single env in this process (no IPC), which
-is what tests and tiny runs use.
+is what tests and tiny runs use. A worker that cannot start, fails or dies ends the run with one line
+saying so (never a hang: each worker holds only its own end of its pipe).
 """
 
 from __future__ import annotations
@@ -13,20 +14,33 @@ from typing import Any
 
 import numpy as np
 
+from pixelds.errors import PixeldsError
+from pixelds.faults import fault_point
+
 
 def _worker(conn, task: str, env_config: dict) -> None:
-    import pixelds
+    """Serve reset/step requests; every reply is ("ok", result) or ("error", why)."""
+    try:
+        fault_point("worker_start")
+        import pixelds
 
-    env = pixelds.make(task, **env_config)
+        env = pixelds.make(task, **env_config)
+    except Exception as exc:
+        conn.send(("error", f"could not start: {type(exc).__name__}: {exc}"))
+        conn.close()
+        return
+    conn.send(("ok", None))
     try:
         while True:
             cmd, arg = conn.recv()
-            if cmd == "reset":
-                conn.send(env.reset(seed=arg))
-            elif cmd == "step":
-                conn.send(env.step(arg))
-            elif cmd == "close":
+            if cmd == "close":
                 break
+            try:
+                result = env.reset(seed=arg) if cmd == "reset" else env.step(arg)
+            except Exception as exc:
+                conn.send(("error", f"{cmd} failed: {type(exc).__name__}: {exc}"))
+                break
+            conn.send(("ok", result))
     except (EOFError, KeyboardInterrupt):
         pass
     finally:
@@ -57,20 +71,40 @@ class EnvPool:
                 child.close()
                 self._conns.append(parent)
                 self._procs.append(p)
+            try:
+                for i in range(self.n):
+                    self._receive(i)  # each worker says it is ready, or why it is not
+            except PixeldsError:
+                self.close()
+                raise
 
     def reset(self, indices: list[int], seeds: list[int]) -> list[tuple[dict, dict]]:
         if self.in_process:
             return [self._env.reset(seed=s) for s in seeds]
         for i, s in zip(indices, seeds, strict=True):
             self._conns[i].send(("reset", s))
-        return [self._conns[i].recv() for i in indices]
+        return [self._receive(i) for i in indices]
 
     def step(self, indices: list[int], actions: np.ndarray) -> list[tuple[Any, ...]]:
         if self.in_process:
             return [self._env.step(a) for a in actions]
         for i, a in zip(indices, actions, strict=True):
             self._conns[i].send(("step", a))
-        return [self._conns[i].recv() for i in indices]
+        return [self._receive(i) for i in indices]
+
+    def _receive(self, i: int):
+        try:
+            status, payload = self._conns[i].recv()
+        except (EOFError, OSError):
+            p = self._procs[i]
+            p.join(timeout=5)
+            raise PixeldsError(
+                f"online simulator worker {i} died (exit code {p.exitcode}): killed, out of memory or "
+                "crashed in the simulator; rerun with --resume to continue from the last checkpoint"
+            ) from None
+        if status == "error":
+            raise PixeldsError(f"online simulator worker {i} {payload}")
+        return payload
 
     def close(self) -> None:
         if self.in_process:
