@@ -154,3 +154,66 @@ def test_channels_must_be_whole_regular_fields():
     with pytest.raises(ValueError, match="multiple of 2 \\* num_rotations = 16"):
         NetworkConfig(arch="equi_unet", unet_channels=24)
     assert NetworkConfig(arch="equi_unet", num_rotations=4, unet_channels=24).unet_channels == 24
+
+
+def test_stage_head_is_rotation_invariant_routed_per_sample_and_trains_the_encoder():
+    from pixelds.learning.algorithms import ALGORITHMS, TensorBatch, compute_loss
+
+    torch.manual_seed(0)
+    net = build_network(NetworkConfig(arch="equi_unet", stage_head=True))
+    depth, in_hand = scene(4, 90)
+    hold = torch.tensor([0, 1, 0, 1])
+    net.eval()
+    with torch.no_grad():
+        q, stage = net.q_all_and_stage(depth, in_hand, hold)
+        assert torch.equal(q, net.q_all(depth, in_hand, hold)) and stage.shape == (4,)
+        for quarter in (1, 2, 3):
+            _, turned = net.q_all_and_stage(torch.rot90(depth, quarter, (1, 2)), in_hand, hold)
+            assert torch.allclose(turned, stage, atol=1e-5)
+        # A mixed batch gives each sample the prediction of its own primitive.
+        _, pick_only = net.q_all_and_stage(depth[[0, 2]], in_hand[[0, 2]], hold[[0, 2]])
+        _, place_only = net.q_all_and_stage(depth[[1, 3]], in_hand[[1, 3]], hold[[1, 3]])
+        assert torch.allclose(stage[[0, 2]], pick_only, atol=1e-5)
+        assert torch.allclose(stage[[1, 3]], place_only, atol=1e-5)
+        actions = torch.tensor([[10, 20, 3]] * 4)
+        q_at, stage_at = net.q_at(depth, in_hand, hold, actions, with_stage=True)
+        assert torch.allclose(stage_at, stage, atol=1e-5)
+    net.train()
+    # The loss term: only states with a known tau* count, and its gradient reaches the encoder.
+    n = 4
+    batch = TensorBatch(
+        depth=depth, in_hand=in_hand, holding=hold, action=actions, expert_action=actions,
+        reward=torch.zeros(n), done=torch.zeros(n, dtype=torch.bool), tau=torch.tensor([6, 5, -1, 3]),
+        tau_next=torch.tensor([5, 4, 3, 2]), next_depth=depth, next_in_hand=in_hand, next_holding=hold,
+        is_expert=torch.ones(n, dtype=torch.bool), weight=torch.ones(n),
+    )  # fmt: skip
+    bc = ALGORITHMS["bc"]
+    loss, terms, _ = compute_loss(bc, net, None, batch, 0.5, stage_weight=1.0)
+    plain, plain_terms, _ = compute_loss(bc, net, None, batch, 0.5)
+    assert "loss_stage" in terms and "loss_stage" not in plain_terms
+    with torch.no_grad():
+        _, pred = net.q_all_and_stage(depth, in_hand, hold)
+    known = torch.tensor([0, 1, 3])
+    expected = torch.nn.functional.smooth_l1_loss(pred[known], torch.tensor([6.0, 5.0, 3.0]))
+    assert terms["loss_stage"] == pytest.approx(float(expected), rel=1e-4)
+    net.zero_grad()
+    (loss - plain).backward()  # the stage term alone
+    first = net.pick.down[0][0].conv.weights.grad
+    assert first is not None and first.abs().sum() > 0
+
+
+def test_stage_options_are_checked():
+    from pixelds.learning.config import TrainConfig
+    from pixelds.typed_config import ConfigError, from_dict
+
+    with pytest.raises(ValueError, match="stage_head: only equi_unet"):
+        NetworkConfig(arch="unet", stage_head=True)
+    base = {
+        "task": "block_stacking",
+        "network": {"arch": "equi_unet"},
+        "algo": {"name": "bc", "stage_weight": 1.0},
+    }
+    with pytest.raises(ConfigError, match="needs network.stage_head"):
+        from_dict(TrainConfig, base)
+    base["network"]["stage_head"] = True
+    assert from_dict(TrainConfig, base).algo.stage_weight == 1.0

@@ -107,6 +107,7 @@ class TensorBatch:
     expert_action: torch.Tensor
     reward: torch.Tensor
     done: torch.Tensor
+    tau: torch.Tensor
     tau_next: torch.Tensor
     next_depth: torch.Tensor
     next_in_hand: torch.Tensor
@@ -129,20 +130,32 @@ def compute_loss(
     ce_weight: float = 0.1,
     temperature: float = 1.0,
     margin: float = 0.1,
+    stage_weight: float = 0.0,
 ) -> tuple[torch.Tensor, dict[str, float], torch.Tensor]:
-    """Total loss, the logged terms, and per-sample value errors (for prioritised replay)."""
+    """Total loss, the logged terms, and per-sample value errors (for prioritised replay).
+
+    ``stage_weight`` > 0 adds the stage head's regression of tau* (states with a known tau*), from the
+    same forward pass, to any algorithm's loss.
+    """
     terms: dict[str, float] = {}
     total = torch.zeros((), device=b.depth.device)
     need_map = algo.imitation is not None
+    stage = None
     if need_map:
-        q_map = net.q_all(b.depth, b.in_hand, b.holding)
+        if stage_weight > 0:
+            q_map, stage = net.q_all_and_stage(b.depth, b.in_hand, b.holding)
+        else:
+            q_map = net.q_all(b.depth, b.in_hand, b.holding)
         flat = q_map.reshape(q_map.shape[0], -1)
         _, _, h, w = q_map.shape
         idx = b.action[:, 2] * (h * w) + b.action[:, 0] * w + b.action[:, 1]
         q_sa = flat.gather(1, idx.unsqueeze(1)).squeeze(1)
     else:
         q_map = None
-        q_sa = net.q_at(b.depth, b.in_hand, b.holding, b.action)
+        if stage_weight > 0:
+            q_sa, stage = net.q_at(b.depth, b.in_hand, b.holding, b.action, with_stage=True)
+        else:
+            q_sa = net.q_at(b.depth, b.in_hand, b.holding, b.action)
     errors = torch.zeros_like(q_sa)
     if algo.value == "td":
         with torch.no_grad():
@@ -170,6 +183,10 @@ def compute_loss(
         terms[f"loss_{algo.imitation}"] = float(im.detach())
         # Pure imitation (DAgger, BC) has no value term to weigh against: w applies to the mixes only.
         total = total + (im if algo.value is None else ce_weight * im)
+    if stage is not None:
+        st = losses.masked_mean(losses.stage_loss(stage, b.tau), b.tau >= 0)
+        terms["loss_stage"] = float(st.detach())
+        total = total + stage_weight * st
     terms["loss"] = float(total.detach())
     terms["q_mean"] = float(q_sa.detach().mean())
     return total, terms, errors

@@ -44,6 +44,7 @@ class Batch:
     expert_action: np.ndarray  # (B, 3) int64, -1 where unknown
     reward: np.ndarray  # (B,) float32
     done: np.ndarray  # (B,) bool: no bootstrapping from the next state
+    tau: np.ndarray  # (B,) int64: tau* of the state (-1 unknown), the target of a stage head
     tau_next: np.ndarray  # (B,) int64: tau* of the next state (-1 invalid / unknown)
     next_depth: np.ndarray
     next_in_hand: np.ndarray
@@ -77,6 +78,7 @@ class ReplayBuffer:
         self.expert_action = np.full((n, 3), -1, np.int16)
         self.reward = np.zeros(n, np.float32)
         self.done = np.zeros(n, bool)
+        self.tau = np.full(n, -1, np.int16)
         self.tau_next = np.full(n, -1, np.int16)
         self.is_expert = np.zeros(n, bool)
         self.has_transition = np.zeros(n, bool)  # slot holds a sampleable transition
@@ -168,6 +170,7 @@ class ReplayBuffer:
             self.reward[slot] = reward[k]
             last = k == t - 1
             self.done[slot] = bool(last and terminal)
+            self.tau[slot] = tau[k]
             self.tau_next[slot] = tau[k + 1]
             self.is_expert[slot] = bool(is_expert[k])
             if not (last and terminal):
@@ -236,6 +239,7 @@ class ReplayBuffer:
             expert_action=self.expert_action[idx].astype(np.int64),
             reward=self.reward[idx].copy(),
             done=self.done[idx].copy(),
+            tau=self.tau[idx].astype(np.int64),
             tau_next=self.tau_next[idx].astype(np.int64),
             next_depth=from_u16(self.depth[nxt]),
             next_in_hand=from_u16(self.in_hand[nxt]),

@@ -48,6 +48,8 @@ class AlgoSection:
     expert_fraction: float | None = None  # share of expert transitions per batch (None: the algorithm's)
     grad_clip: float = 10.0
     weight_decay: float = 0.0
+    # Weight of the stage head's tau* regression (needs network.stage_head), added to every update's loss.
+    stage_weight: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -160,6 +162,10 @@ class TrainConfig:
         for key, name in (("algo.name", self.algo.name), ("pretrain.algo", self.pretrain.algo)):
             if name is not None and name not in ALGORITHMS:
                 raise ConfigError(f"{key}: unknown algorithm {name!r}; valid: {', '.join(ALGORITHMS)}")
+        if self.algo.stage_weight < 0:
+            raise ConfigError("algo.stage_weight: must be >= 0")
+        if self.algo.stage_weight > 0 and not net.stage_head:
+            raise ConfigError("algo.stage_weight: needs network.stage_head: true (an equi_unet head)")
         if self.pretrain.checkpoint_every < 0:
             raise ConfigError("pretrain.checkpoint_every: must be >= 0 (0: checkpoint only at the end)")
         if self.augment.copies < 0 or self.augment.max_shift < 0:

@@ -85,6 +85,12 @@ def sdqfd_margin(q_all: torch.Tensor, expert_action: torch.Tensor, margin: float
     return viol.sum(dim=1) / count
 
 
+def stage_loss(predicted_tau: torch.Tensor, tau: torch.Tensor) -> torch.Tensor:
+    """Per-sample Huber error of a stage head's tau* prediction (tau* in steps; unknown = -1 is masked by
+    the caller)."""
+    return F.smooth_l1_loss(predicted_tau, tau.clamp(min=0).to(predicted_tau.dtype), reduction="none")
+
+
 def masked_mean(values: torch.Tensor, mask: torch.Tensor | None = None, weight: torch.Tensor | None = None):
     """Mean of ``values`` over ``mask`` (all when None), optionally importance-weighted; 0 if empty."""
     w = torch.ones_like(values) if weight is None else weight.to(values.dtype)

@@ -174,7 +174,7 @@ class Trainer:
         batch = buf.sample(batch_size_for(algo, self.cfg), expert_fraction=frac)
         tb = TensorBatch.from_numpy(batch, self.device)
         loss, terms, errors = compute_loss(
-            algo, net, target, tb, cfg.gamma, cfg.ce_weight, cfg.temperature, cfg.margin
+            algo, net, target, tb, cfg.gamma, cfg.ce_weight, cfg.temperature, cfg.margin, cfg.stage_weight
         )
         opt.zero_grad(set_to_none=True)
         loss.backward()

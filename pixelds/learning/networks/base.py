@@ -66,13 +66,28 @@ class PixelQNetwork(nn.Module):
         depth, in_hand, hold = self._prepare(depth, in_hand, holding)
         return self._route(depth, in_hand, hold, None)
 
+    def q_all_and_stage(
+        self, depth: torch.Tensor, in_hand: torch.Tensor, holding: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``q_all`` and the stage head's tau* prediction (B,) from the same pass (``stage_head`` only)."""
+        self._check_stage_head()
+        depth, in_hand, hold = self._prepare(depth, in_hand, holding)
+        return self._route(depth, in_hand, hold, None, with_stage=True)
+
     def q_at(
-        self, depth: torch.Tensor, in_hand: torch.Tensor, holding: torch.Tensor, actions: torch.Tensor
-    ) -> torch.Tensor:
-        """Q values of the given actions (B,).
+        self,
+        depth: torch.Tensor,
+        in_hand: torch.Tensor,
+        holding: torch.Tensor,
+        actions: torch.Tensor,
+        with_stage: bool = False,
+    ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        """Q values of the given actions (B,) (and the stage prediction (B,) with ``with_stage``).
 
         Equals gathering ``q_all``; the FCNs only run the one rotation each sample needs (R times cheaper).
         """
+        if with_stage:
+            self._check_stage_head()
         depth, in_hand, hold = self._prepare(depth, in_hand, holding)
         b, h, w = depth.shape
         if actions.shape != (b, 3) or actions.dtype.is_floating_point:
@@ -86,9 +101,11 @@ class PixelQNetwork(nn.Module):
             raise ValueError(
                 f"actions out of range: rows < {h}, cols < {w}, rot < {self.config.num_rotations}"
             )
-        maps = self._route(depth, in_hand, hold, actions[:, 2:3])  # (B, 1, H, W)
+        out = self._route(depth, in_hand, hold, actions[:, 2:3], with_stage=with_stage)  # (B, 1, H, W)
+        maps, stage = out if with_stage else (out, None)
         flat = maps.reshape(b, h * w)
-        return flat.gather(1, (actions[:, 0] * w + actions[:, 1]).unsqueeze(1)).squeeze(1)
+        q = flat.gather(1, (actions[:, 0] * w + actions[:, 1]).unsqueeze(1)).squeeze(1)
+        return (q, stage) if with_stage else q
 
     @torch.no_grad()
     def greedy(
@@ -118,23 +135,36 @@ class PixelQNetwork(nn.Module):
         in_hand = in_hand.to(device=depth.device, dtype=dtype) * scale
         return depth, in_hand, holding.reshape(-1).to(device=depth.device) != 0
 
+    def _check_stage_head(self) -> None:
+        if not self.config.stage_head:
+            raise ValueError(f"this {self.arch} network has no stage head (network.stage_head: true)")
+
     def _route(
-        self, depth: torch.Tensor, in_hand: torch.Tensor, hold: torch.Tensor, rot_idx: torch.Tensor | None
-    ) -> torch.Tensor:
+        self,
+        depth: torch.Tensor,
+        in_hand: torch.Tensor,
+        hold: torch.Tensor,
+        rot_idx: torch.Tensor | None,
+        with_stage: bool = False,
+    ):
         b = depth.shape[0]
+        extra = {"with_stage": True} if with_stage else {}  # only architectures with a stage head take it
         n_place = int(hold.sum())  # one host sync per call; routing is data dependent anyway
         if n_place == 0:
-            return self.pick(depth, None, rot_idx)
+            return self.pick(depth, None, rot_idx, **extra)
         if n_place == b:
-            return self.place(depth, in_hand, rot_idx)
+            return self.place(depth, in_hand, rot_idx, **extra)
         pick_idx = (~hold).nonzero().squeeze(1)
         place_idx = hold.nonzero().squeeze(1)
-        q_pick = self.pick(depth[pick_idx], None, None if rot_idx is None else rot_idx[pick_idx])
-        q_place = self.place(
-            depth[place_idx], in_hand[place_idx], None if rot_idx is None else rot_idx[place_idx]
+        out_pick = self.pick(depth[pick_idx], None, None if rot_idx is None else rot_idx[pick_idx], **extra)
+        out_place = self.place(
+            depth[place_idx], in_hand[place_idx], None if rot_idx is None else rot_idx[place_idx], **extra
         )
         inverse = torch.argsort(torch.cat([pick_idx, place_idx]))
-        return torch.cat([q_pick, q_place])[inverse]
+        if not with_stage:
+            return torch.cat([out_pick, out_place])[inverse]
+        q = torch.cat([out_pick[0], out_place[0]])[inverse]
+        return q, torch.cat([out_pick[1], out_place[1]])[inverse]
 
 
 def argmax_actions(q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -48,6 +48,10 @@ class NetworkConfig:
     unet_channels: int = 16
     unet_depth: int = 4
     dueling: bool = True
+    # equi_unet: a linear head on each primitive's invariant global context that predicts tau*, the
+    # optimal steps to go, trained by ``algo.stage_weight``. It makes the context carry the task's stage
+    # (house_building_4: is the cube pair already built? then the brick, else a cube).
+    stage_head: bool = False
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHITECTURES:
@@ -74,6 +78,8 @@ class NetworkConfig:
                 f"unet_channels: equi_unet needs a multiple of 2 * num_rotations = {2 * self.num_rotations} "
                 f"(the channels of one regular field), got {self.unet_channels}"
             )
+        if self.stage_head and self.arch != "equi_unet":
+            raise ValueError(f"stage_head: only equi_unet has one, not {self.arch!r}")
 
     @property
     def is_fcn(self) -> bool:

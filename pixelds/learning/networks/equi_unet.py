@@ -16,6 +16,8 @@ Group and fields (library: e2cnn, which builds the steerable filter bases; see t
 * Exact to float error for rotations by 90 degrees (the pixel grid maps onto itself; the input is padded
   symmetrically to a multiple of 2^depth so every max pool and upsample maps blocks onto blocks);
   approximate for the other multiples of pi / R, which pixels cannot represent exactly.
+* Optional stage head (``stage_head``): a linear map from the invariant context to tau*, trained as an
+  auxiliary loss, so the context has to carry how far the task has come (not only what is where).
 * Conditioning stays invariant: the in-hand image is taken in the gripper frame, so rotating scene and
   pick together leaves it unchanged; it is embedded by a plain CNN. Global context is the bottleneck
   pooled over space and over each field's group channels. Both drive FiLM with one scale and shift per
@@ -161,14 +163,20 @@ class EquiUNetPrimitive(PrimitiveQNet):
         self.in_hand = InHandEmbedding(config.in_hand_size) if use_in_hand else None
         cond_in = 2 * fields[depth] + (IN_HAND_EMBED if use_in_hand else 0)
         self.cond = film_conditioning(cond_in, sum(self.film_fields))
+        # Invariant like the context it reads, so the prediction is the same for every rotation of the scene.
+        self.stage = nn.Linear(cond_in, 1) if config.stage_head else None
         head_type = [gspace.quotient_repr(2)] + ([gspace.trivial_repr] if config.dueling else [])
         self.head = SteerableConv(regular(fields[0]), enn.FieldType(gspace, head_type), 3)
         with torch.no_grad():
             self.cond[-1].weight.mul_(0.1)  # near-identity FiLM at the start, as in ``unet``
 
     def forward(
-        self, depth: torch.Tensor, in_hand: torch.Tensor | None, rot_idx: torch.Tensor | None
-    ) -> torch.Tensor:
+        self,
+        depth: torch.Tensor,
+        in_hand: torch.Tensor | None,
+        rot_idx: torch.Tensor | None,
+        with_stage: bool = False,
+    ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         n, h, w = depth.shape
         before, after = self.pad
         x = F.pad(depth.unsqueeze(1), (before, after, before, after))
@@ -186,7 +194,8 @@ class EquiUNetPrimitive(PrimitiveQNet):
             if in_hand is None:
                 raise ValueError("the place network needs the in-hand image")
             context.append(self.in_hand(in_hand.unsqueeze(1)))
-        films = self.cond(torch.cat(context, dim=1)).split([2 * f for f in self.film_fields], dim=1)
+        context = torch.cat(context, dim=1)
+        films = self.cond(context).split([2 * f for f in self.film_fields], dim=1)
         x = _field_film(x, films[0], g)
         for conv, skip, film in zip(self.up, reversed(skips[:-1]), films[1:], strict=True):
             x = F.interpolate(x, scale_factor=2.0, mode="nearest")
@@ -195,9 +204,11 @@ class EquiUNetPrimitive(PrimitiveQNet):
         if self.config.dueling:
             adv, value = out[:, :-1], out[:, -1:]
             out = value + adv - adv.mean(dim=1, keepdim=True)
-        if rot_idx is None:
-            return out
-        return out.gather(1, rot_idx[:, :, None, None].expand(-1, -1, h, w))
+        if rot_idx is not None:
+            out = out.gather(1, rot_idx[:, :, None, None].expand(-1, -1, h, w))
+        if with_stage:
+            return out, self.stage(context).squeeze(1)
+        return out
 
 
 def _field_film(x: torch.Tensor, params: torch.Tensor, group_order: int) -> torch.Tensor:
