@@ -97,7 +97,7 @@ def _batch(b=2):
         action=torch.tensor([[0, 0, 0], [0, 1, 1]]),
         expert_action=torch.tensor([[0, 1, 1], [0, 1, 1]]),
         reward=torch.tensor([0.0, 1.0]), done=torch.tensor([False, True]),
-        tau_next=torch.tensor([2, 0]), next_depth=z, next_in_hand=z,
+        tau=torch.tensor([3, 1]), tau_next=torch.tensor([2, 0]), next_depth=z, next_in_hand=z,
         next_holding=torch.zeros(b, dtype=torch.bool),
         is_expert=torch.tensor([False, True]), weight=torch.ones(b),
     )  # fmt: skip
