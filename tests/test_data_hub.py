@@ -19,6 +19,7 @@ from huggingface_hub.utils import filter_repo_objects
 from huggingface_hub.utils._paths import DEFAULT_IGNORE_PATTERNS
 
 from pixelds.cli.main import main
+from pixelds.data import lerobot_compat as compat
 from pixelds.data.card import card_marker
 from pixelds.data.generate import generate
 from pixelds.data.hub import plan_upload, push_dataset
@@ -109,8 +110,10 @@ class FakeHub:
 
             return fake
 
-        for name in ("create_repo", "create_branch", "upload_folder", "upload_large_folder", "create_tag"):
+        for name in ("create_repo", "create_branch", "upload_folder", "create_tag"):
             monkeypatch.setattr(HfApi, name, method(name))
+        # huggingface-hub 2.x has no upload_large_folder; a call to it must still be seen.
+        monkeypatch.setattr(HfApi, "upload_large_folder", method("upload_large_folder"), raising=False)
         monkeypatch.setattr(HfApi, "delete_tag", method("delete_tag"))
 
         def upload_file(*args, **kwargs):
@@ -214,10 +217,15 @@ def test_private_and_branch_reach_the_hub(ds, hub, token):
     assert set(hub.uploaded) == EXPECTED
 
 
-def test_large_folder_upload_uses_the_same_file_set(ds, hub, token):
+def test_large_folder_upload_uses_the_same_file_set(ds, hub, token, capsys):
     assert main(["push", str(ds), "--repo-id", TARGET, "--large-folder"]) == 0
-    assert "upload_folder" not in hub.names()
-    assert hub.kwargs("upload_large_folder")["repo_id"] == TARGET
+    if compat.large_folder_upload():  # lerobot 0.4 / 0.6
+        assert "upload_folder" not in hub.names()
+        assert hub.kwargs("upload_large_folder")["repo_id"] == TARGET
+    else:  # lerobot 0.7 ignores the flag and says upload_folder handles all sizes; pixelds says so too
+        assert "upload_large_folder" not in hub.names()
+        assert hub.kwargs("upload_folder")["repo_id"] == TARGET
+        assert "--large-folder has no effect" in capsys.readouterr().out
     assert set(hub.uploaded) == EXPECTED
 
 
@@ -313,11 +321,19 @@ def test_current_card_is_uploaded_as_is_hand_edits_included(ds, hub, token):
 
 
 def test_hub_errors_are_one_line_and_stop_the_push(ds, hub, token, capsys):
-    import requests
     from huggingface_hub.errors import HfHubHTTPError
 
-    response = requests.Response()
-    response.status_code = 401
+    if compat.HUB_VERSION.split(".")[0] == "0":  # huggingface-hub 0.x speaks requests, 1.x and on httpx
+        import requests
+
+        response = requests.Response()
+        response.status_code = 401
+    else:
+        import httpx
+
+        response = httpx.Response(
+            401, request=httpx.Request("POST", "https://huggingface.co/api/repos/create")
+        )
     hub.fail["create_repo"] = HfHubHTTPError(
         "401 Client Error: Unauthorized for url: x\nmore", response=response
     )

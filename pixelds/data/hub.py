@@ -32,6 +32,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pixelds.data import lerobot_compat as compat
 from pixelds.data.card import (
     CARD_NAME,
     DEFAULT_LICENSE,
@@ -54,7 +55,6 @@ ALLOW_PATTERNS = [
     CARD_NAME,
     PREVIEW_NAME,
 ]
-LEROBOT_IGNORE_PATTERNS = ["images/"]  # what lerobot 0.4.4's push_to_hub passes itself
 REQUIRED_FILES = ["meta/info.json", "meta/pixelds.json", "meta/stats.json", "meta/tasks.parquet", CARD_NAME]
 
 
@@ -77,19 +77,14 @@ class PushResult:
 # ----------------------------------------------------------------------------- what would go up
 def plan_upload(root: str | Path) -> list[str]:
     """The repo paths ``push_to_hub`` would upload from ``root``, resolved exactly as
-    ``HfApi.upload_folder`` does (its file walk and ``filter_repo_objects`` with lerobot's ignore
-    patterns plus huggingface_hub's defaults)."""
-    from huggingface_hub.utils import filter_repo_objects
-    from huggingface_hub.utils._paths import DEFAULT_IGNORE_PATTERNS
-
+    ``HfApi.upload_folder`` does (its file walk and ``filter_repo_objects`` with the ignore patterns the
+    installed lerobot passes plus huggingface_hub's defaults)."""
     root = Path(root).expanduser().resolve()
     files = [p.relative_to(root).as_posix() for p in sorted(root.glob("**/*")) if p.is_file()]
-    chosen = list(
-        filter_repo_objects(
-            files,
-            allow_patterns=ALLOW_PATTERNS,
-            ignore_patterns=[*LEROBOT_IGNORE_PATTERNS, *DEFAULT_IGNORE_PATTERNS],
-        )
+    chosen = compat.filter_repo_objects(
+        files,
+        allow_patterns=ALLOW_PATTERNS,
+        ignore_patterns=[*compat.push_ignore_patterns(), *compat.hub_default_ignore_patterns()],
     )
     leaked = [f for f in chosen if ".pixelds" in Path(f).parts or Path(f).name.startswith(".")]
     if leaked:  # hidden files that happen to match (never written by pixelds or lerobot)
@@ -201,11 +196,9 @@ def ensure_card(root: Path, repo_id: str, license: str | None) -> tuple[str, boo
 @contextlib.contextmanager
 def _our_card(text: str) -> Iterator[list[int]]:
     """Make lerobot's push_to_hub build ``text`` as the dataset card instead of its generic one."""
-    import lerobot.datasets.lerobot_dataset as lds
     from huggingface_hub import DatasetCard
 
     calls: list[int] = []
-    original = lds.create_lerobot_dataset_card
 
     class VerbatimCard(DatasetCard):
         # RepoCard re-serialises its YAML front matter; upload the README's bytes as they are.
@@ -216,34 +209,19 @@ def _our_card(text: str) -> Iterator[list[int]]:
         calls.append(1)
         return VerbatimCard(text)
 
-    lds.create_lerobot_dataset_card = card
-    try:
+    with compat.card_builder(card):
         yield calls
-    finally:
-        lds.create_lerobot_dataset_card = original
 
 
 @contextlib.contextmanager
 def _local_only(root: Path) -> Iterator[None]:
     """While loading: turn lerobot's fall-back download (into ``root``!) into a clear error."""
-    import lerobot.datasets.lerobot_dataset as lds
 
     def refuse(*args, **kwargs):
         raise PixeldsError(f"lerobot cannot load {root} from disk (it would download it); not pushing")
 
-    saved = lds.snapshot_download, lds.get_safe_version
-    lds.snapshot_download = lds.get_safe_version = refuse
-    try:
+    with compat.no_hub_while_loading(refuse):
         yield
-    finally:
-        lds.snapshot_download, lds.get_safe_version = saved
-
-
-def _hub_errors() -> tuple[type[BaseException], ...]:
-    import requests
-    from huggingface_hub.errors import HfHubHTTPError
-
-    return (HfHubHTTPError, requests.RequestException)
 
 
 # ----------------------------------------------------------------------------- entry point
@@ -286,14 +264,16 @@ def push_dataset(
             result.notes.append(note)
         if dry_run:
             return result
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
         with _local_only(paths.root):
-            ds = LeRobotDataset(repo_id, root=paths.root)
+            ds = compat.lerobot_dataset_class()(repo_id, root=paths.root)
         if ds.repo_id != repo_id or ds.meta.repo_id != repo_id:  # pragma: no cover - lerobot contract
             raise RuntimeError("lerobot did not keep the target repo id")
         if branch:
             ds.revision = None  # start the branch from main: a new repo has no v3.0 tag to start from
+        if large_folder and not compat.large_folder_upload():
+            result.notes.append(
+                f"--large-folder has no effect with {compat.describe()}: lerobot uploads with upload_folder"
+            )
         log(f"uploading {len(files)} files ({size / 2**20:.1f} MiB) to {result.url}")
         try:
             with _our_card(text) as card_calls:
@@ -305,7 +285,7 @@ def push_dataset(
                     tag_version=branch is None,
                     license=license or DEFAULT_LICENSE,
                 )
-        except _hub_errors() as exc:
+        except compat.hub_errors() as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise PixeldsError(f"upload to {repo_id} failed: {first}") from None
         if not card_calls:  # pragma: no cover - a lerobot upgrade changed how it writes its card

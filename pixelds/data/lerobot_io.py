@@ -14,7 +14,8 @@ although there are no image features (9 ms).
 
 :func:`fast_save` swaps these in for the duration of one write only: the pixel-pooled statistics, a
 random fingerprint (what ``datasets`` itself uses when caching is off), and no ``embed_images`` without
-images. Everything else, the files and their layout included, is lerobot's own code.
+images. Everything else, the files and their layout included, is lerobot's own code. Where lerobot keeps
+these functions depends on its version: :mod:`pixelds.data.lerobot_compat` finds them.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pixelds.data import lerobot_compat as compat
 from pixelds.data.features import FPS, EpisodeRecord
 
 BIG_ARRAY = 64  # elements per frame above which statistics take the vectorised path
@@ -53,15 +55,11 @@ def array_stats(data: np.ndarray, quantiles: list[float]) -> dict[str, np.ndarra
 
 @contextlib.contextmanager
 def fast_save() -> Iterator[None]:
-    import datasets.arrow_dataset as arrow_dataset
-    import lerobot.datasets.lerobot_dataset as lds
-    from datasets.fingerprint import generate_random_fingerprint
-    from lerobot.datasets import compute_stats
-
-    original_stats, original_embed = lds.compute_episode_stats, lds.embed_images
+    original_stats, original_embed = compat.writer_functions()
+    default_quantiles = compat.default_quantiles()
 
     def episode_stats(episode_data, features, quantile_list=None):
-        quantiles = quantile_list or compute_stats.DEFAULT_QUANTILES
+        quantiles = quantile_list or default_quantiles
         # A list, not a set: the stats' column order in the episodes parquet follows it, and must be
         # the same in every process.
         big = [
@@ -81,14 +79,8 @@ def fast_save() -> Iterator[None]:
         has_images = any(getattr(f, "_type", "") == "Image" for f in dataset.features.values())
         return original_embed(dataset) if has_images else dataset
 
-    original_fingerprint = arrow_dataset.generate_fingerprint
-    lds.compute_episode_stats, lds.embed_images = episode_stats, embed
-    arrow_dataset.generate_fingerprint = lambda dataset: generate_random_fingerprint()
-    try:
+    with compat.replaced_writer_functions(episode_stats, embed), compat.random_fingerprints():
         yield
-    finally:
-        arrow_dataset.generate_fingerprint = original_fingerprint
-        lds.compute_episode_stats, lds.embed_images = original_stats, original_embed
 
 
 def write_episodes(
@@ -96,9 +88,8 @@ def write_episodes(
 ) -> tuple[int, int]:
     """Create a new LeRobot dataset at ``root`` (must not exist) holding ``episodes``; returns
     (episodes, frames) written. The dataset is finalized before returning."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    ds = LeRobotDataset.create(repo_id, fps=FPS, features=features, root=root, use_videos=False)
+    dataset_class = compat.lerobot_dataset_class()
+    ds = dataset_class.create(repo_id, fps=FPS, features=features, root=root, use_videos=False)
     n_ep = n_fr = 0
     with fast_save():
         try:

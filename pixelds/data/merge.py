@@ -20,6 +20,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from pixelds.data import lerobot_compat as compat
 from pixelds.data.layout import read_json
 
 FRAMES_PER_FILE = 20_000  # about 14 MB of compressed 90 x 90 heightmaps per data file
@@ -91,9 +92,6 @@ def merge(sources: list[Source], out_root: Path) -> tuple[int, int]:
 
     Returns (episodes, frames).
     """
-    from lerobot.datasets.compute_stats import aggregate_stats
-    from lerobot.datasets.utils import write_info, write_stats
-
     sources = [s for s in sources if s.episodes]
     if not sources:
         raise ValueError("nothing to merge")
@@ -175,8 +173,8 @@ def merge(sources: list[Source], out_root: Path) -> tuple[int, int]:
     info = copy.deepcopy(infos[0])
     info.update(total_episodes=total_episodes, total_frames=total_frames, total_tasks=len(tasks[0]))
     info["splits"] = {"train": f"0:{total_episodes}"}
-    write_info(info, out_root)
-    write_stats(aggregate_stats(all_stats), out_root)
+    compat.write_info(info, out_root)
+    compat.write_stats(compat.aggregate_stats(all_stats), out_root)
     return total_episodes, total_frames
 
 

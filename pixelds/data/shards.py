@@ -13,6 +13,7 @@ import shutil
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from pixelds.data import lerobot_compat as compat
 from pixelds.data.features import FPS, EpisodeRecord
 from pixelds.data.layout import DatasetPaths, read_json, write_json_atomic
 from pixelds.data.lerobot_io import fast_save
@@ -93,10 +94,8 @@ class ShardWriter:
             self.info.discarded.append(record.seed)
             return
         if self._ds is None:
-            from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
             self._fast.__enter__()
-            self._ds = LeRobotDataset.create(
+            self._ds = compat.lerobot_dataset_class().create(
                 self.repo_id, fps=FPS, features=self.features, root=self.tmp_dir / "dataset", use_videos=False
             )
         for t in range(record.num_frames):

@@ -319,8 +319,9 @@ def _check_loadability(ctx: _Context, repo_id: str | None) -> Check:
     if not (ctx.structure_ok and ctx.counts_ok):
         return _skip("loadability", "needs passing structure and counts checks")
     try:
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+        from pixelds.data.lerobot_compat import lerobot_dataset_class
 
+        LeRobotDataset = lerobot_dataset_class()
         task = str(_field(ctx.meta, "generation", "task") or "dataset")
         ds = LeRobotDataset(repo_id or f"local/{task}", root=ctx.paths.root)
         n = len(ds)

@@ -45,9 +45,9 @@ def resolve_dataset(source: str | Path) -> Path:
     text = str(source)
     if p.exists() or text.count("/") != 1 or text.startswith((".", "/")):
         raise PixeldsError(f"dataset {text!r} is not a folder here and not a Hub repo id (user/name)")
-    from huggingface_hub import snapshot_download
+    from pixelds.data.lerobot_compat import download_dataset
 
-    return Path(snapshot_download(repo_id=text, repo_type="dataset", allow_patterns=["meta/*", "data/*"]))
+    return download_dataset(text, allow_patterns=["meta/*", "data/*"])
 
 
 @dataclass
