@@ -155,6 +155,11 @@ def test_online_workers_that_cannot_start_end_the_run_with_one_line(
     with pytest.raises(PixeldsError, match=re.escape(says)) as err:
         train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
     assert "\n" not in str(err.value)
+    if fault.endswith("raise"):
+        return
+    monkeypatch.delenv("PIXELDS_FAULT")  # and without the fault the same run goes through its worker
+    result = train(from_dict(TrainConfig, cfg), tmp_path / "ok", progress=False)
+    assert result["state"]["episode"] == 2 and result["state"]["env_steps"] >= 2
 
 
 def test_bad_configs_are_refused_with_the_key_named(dataset, tmp_path):
