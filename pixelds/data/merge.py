@@ -36,10 +36,19 @@ class Source:
     episodes: list[int]
 
 
+def _conform(table: pa.Table, schema: pa.Schema) -> pa.Table:
+    """``table`` with the columns of ``schema``, in its order and types.
+
+    The types can differ between datasets written by different lerobot versions: 0.4.4 stores the
+    per-episode ``min``/``max`` statistics of integer and bool features in the feature's own type,
+    0.7.1 as float64. The cast is checked (it fails rather than truncate a value)."""
+    table = table.select(schema.names)
+    return table if table.schema.equals(schema, check_metadata=False) else table.cast(schema)
+
+
 def _concat(tables: list[pa.Table]) -> pa.Table:
-    """Concatenate tables whose columns may come in different orders."""
-    names = tables[0].column_names
-    return pa.concat_tables([t.select(names) for t in tables])
+    """Concatenate tables whose columns may come in different orders (or types: see ``_conform``)."""
+    return pa.concat_tables([_conform(t, tables[0].schema) for t in tables])
 
 
 def _read_tables(folder: Path) -> pa.Table:
@@ -87,6 +96,18 @@ def _episode_stats(row: dict, features: dict) -> dict:
     return stats
 
 
+def _task_list(path: Path) -> list[tuple[int, str]]:
+    """``(task_index, task)`` pairs of a ``tasks.parquet``. The task text is the table's pandas index,
+    stored as ``__index_level_0__`` by lerobot 0.4.4 and as ``task`` by lerobot 0.7.1: both
+    load in either lerobot, so datasets written by one can be extended with the other."""
+    table = pq.read_table(path)
+    text = [c for c in table.column_names if c != "task_index"]
+    if len(text) != 1:
+        raise ValueError(f"{path}: unexpected tasks columns {table.column_names}")
+    pairs = zip(table.column("task_index").to_pylist(), table.column(text[0]).to_pylist(), strict=True)
+    return sorted(pairs)
+
+
 def merge(sources: list[Source], out_root: Path) -> tuple[int, int]:
     """Write the selected episodes of ``sources`` as one new dataset at ``out_root`` (must not exist).
 
@@ -103,8 +124,8 @@ def merge(sources: list[Source], out_root: Path) -> tuple[int, int]:
     for s, info in zip(sources, infos, strict=True):
         if info["features"] != features or info["fps"] != infos[0]["fps"]:
             raise ValueError(f"{s.root} has different features or fps; cannot merge")
-    tasks = [pq.read_table(s.root / "meta/tasks.parquet") for s in sources]
-    if any(not t.equals(tasks[0]) for t in tasks):
+    tasks = [_task_list(s.root / "meta/tasks.parquet") for s in sources]
+    if any(t != tasks[0] for t in tasks):
         raise ValueError("sources have different task lists; cannot merge")
 
     (out_root / "meta/episodes/chunk-000").mkdir(parents=True)
@@ -123,7 +144,7 @@ def merge(sources: list[Source], out_root: Path) -> tuple[int, int]:
     for src in sources:
         data = _take_episodes(_read_tables(src.root / "data"), src.episodes)
         if writer is not None:
-            data = data.select(writer.schema.names)
+            data = _conform(data, writer.schema)
         eps = _take_episodes(_read_tables(src.root / "meta/episodes"), src.episodes)
         lengths = eps.column("length").to_numpy()
         ep_of_row = data.column("episode_index").to_numpy()
