@@ -52,6 +52,18 @@ def test_dataset_loads_with_lerobot_and_plain_parquet(baseline):
     assert np.asarray(plain[3]["observation.depth"]).shape == (90, 90)
 
 
+def test_lerobot_aggregate_still_cannot_merge_our_2d_features(baseline, tmp_path):
+    """pixelds merges shards itself (pixelds/data/merge.py) because lerobot's aggregate_datasets fails
+    on 90 x 90 heightmaps, also lerobot 0.7's with concatenate_data=False. Should this start to pass,
+    lerobot's merge can be compared with ours and used where it gives the same dataset."""
+    import pyarrow as pa
+
+    from pixelds.data.lerobot_compat import lerobot_aggregate
+
+    with pytest.raises(pa.ArrowTypeError, match="numpy.dtype"):
+        lerobot_aggregate([baseline, baseline], tmp_path / "merged")
+
+
 def test_next_observation_is_retrievable_for_every_non_final_frame(baseline):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 

@@ -18,8 +18,8 @@ Both write and read the same LeRobot v3.0 format. What moved between them is han
 * ``push_to_hub(upload_large_folder=True)``: ``HfApi.upload_large_folder`` up to 0.6 (where the installed
   huggingface-hub has it); 0.7 ignores the flag and always calls ``upload_folder``;
 * Hub transport errors: ``requests`` (huggingface-hub 0.x), then ``httpx`` (1.x and later);
-* ``aggregate_datasets`` cannot hold 2-D features in 0.4.4 (it concatenates through pandas); see
-  :func:`lerobot_merges_2d` for the newer ones.
+* ``aggregate_datasets`` takes ``concatenate_data`` from 0.6 on, but holds no 2-D features in any of
+  them (:func:`lerobot_aggregate`), so pixelds keeps its own merge.
 
 The installed lerobot version is read once, from the package metadata (importing nothing), into
 :data:`LEROBOT_VERSION`; :data:`LEROBOT_API` names the branch taken (``"0.4"`` or ``"0.6+"``).
@@ -131,28 +131,29 @@ def random_fingerprints() -> Iterator[None]:
 
 
 # ----------------------------------------------------------------------------- merging
-def lerobot_merges_2d() -> bool:
-    """Whether this lerobot's ``aggregate_datasets`` takes ``concatenate_data`` (lerobot >= 0.7), the
-    mode in which it copies each source data file as it is and so holds 2-D features."""
-    if not SPLIT_API:
-        return False
+def lerobot_aggregate(roots: list[Path], out_root: Path) -> None:
+    """lerobot's own ``aggregate_datasets`` of whole datasets, in its most permissive mode: from 0.6 on,
+    ``concatenate_data=False`` copies each source data file on its own instead of concatenating them.
+
+    pixelds does not merge with it: on our 2-D features it fails in every version tried (0.4.4; 0.7.1
+    with pandas 3.1.2 and with 2.3.3), converting the data back from pandas ("ArrowTypeError: Did not
+    pass numpy.dtype object ... column observation.depth"). ``pixelds.data.merge`` merges in Arrow
+    instead; a test calls this to notice when lerobot can."""
     import inspect
 
-    from lerobot.datasets import aggregate_datasets
-
-    return "concatenate_data" in inspect.signature(aggregate_datasets).parameters
-
-
-def aggregate_whole_datasets(roots: list[Path], out_root: Path, repo_id: str = "local/merged") -> None:
-    """lerobot's ``aggregate_datasets`` of whole datasets, one data file per source file (0.7+ only)."""
-    from lerobot.datasets import aggregate_datasets
-
+    if SPLIT_API:
+        from lerobot.datasets import aggregate_datasets
+    else:
+        from lerobot.datasets.aggregate import aggregate_datasets
+    kwargs = {}
+    if "concatenate_data" in inspect.signature(aggregate_datasets).parameters:
+        kwargs["concatenate_data"] = False
     aggregate_datasets(
         repo_ids=[f"local/src{i}" for i in range(len(roots))],
-        aggr_repo_id=repo_id,
+        aggr_repo_id="local/merged",
         roots=[Path(r) for r in roots],
         aggr_root=Path(out_root),
-        concatenate_data=False,
+        **kwargs,
     )
 
 
@@ -257,7 +258,6 @@ __all__ = [
     "LEROBOT_VERSION",
     "SPLIT_API",
     "aggregate_stats",
-    "aggregate_whole_datasets",
     "card_builder",
     "default_quantiles",
     "describe",
@@ -267,7 +267,7 @@ __all__ = [
     "hub_errors",
     "large_folder_upload",
     "lerobot_dataset_class",
-    "lerobot_merges_2d",
+    "lerobot_aggregate",
     "no_hub_while_loading",
     "push_ignore_patterns",
     "random_fingerprints",
