@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# The dataset, buffer and hub tests on the Python >= 3.12 stack (.venv312 from scripts/setup_py312.sh,
+# or VENV=...), then the cross-stack check when the default .venv exists too.
+#   bash scripts/test_py312.sh            # tests + cross-stack check
+#   bash scripts/test_py312.sh --tests    # tests only
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=${VENV:-.venv312}
+[ -x "$VENV/bin/python" ] || { echo "no $VENV: run scripts/setup_py312.sh first" >&2; exit 2; }
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
+"$VENV/bin/python" -c 'import sys; from pixelds.data import lerobot_compat as c; print(f"== Python {sys.version.split()[0]}, {c.describe()}")'
+"$VENV/bin/python" -m pytest -q -p no:cacheprovider tests/test_data_generate.py tests/test_buffer.py tests/test_data_hub.py
+if [ "${1:-}" != "--tests" ] && [ -x .venv/bin/pixelds ]; then
+  VENV_B=$VENV bash scripts/cross_stack_check.sh
+fi
