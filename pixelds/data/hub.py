@@ -3,8 +3,10 @@
 lerobot 0.4.4's ``push_to_hub`` does four things: ``create_repo``, ``create_branch`` (with
 ``--branch``), ``upload_folder(root, allow_patterns=..., ignore_patterns=["images/"])``, then it builds
 its own generic card from ``meta/info.json`` and uploads it as ``README.md``, and moves the ``v3.0``
-tag. Left alone, that would upload everything in the folder, ``.pixelds/`` (locks, shards, merges in
-progress) included, and replace our card with lerobot's. So :func:`push_dataset`:
+tag (lerobot 0.6 and 0.7 do the same; 0.7 also ignores ``scores/.*`` and always uses ``upload_folder``:
+see :mod:`pixelds.data.lerobot_compat`). Left alone, that would upload everything in the folder,
+``.pixelds/`` (locks, shards, merges in progress) included, and replace our card with lerobot's.
+So :func:`push_dataset`:
 
 * uploads only :data:`ALLOW_PATTERNS` (the LeRobot files, ``README.md`` and ``preview.png``): lerobot
   takes no extra ignore patterns, but an allow list leaves out everything else, ``.pixelds/`` and the
