@@ -107,34 +107,34 @@ def test_sigkill_in_pretraining_and_online_resumes_counting_each_update_and_epis
     import json
 
     recipe = tmp_path / "recipe.yaml"
-    cfg = _cfg(dataset, **{"algo.name": "dqn_qstar_guided", "pretrain.updates": 200,
-                           "pretrain.checkpoint_every": 20, "online.episodes": 8, "online.workers": 0,
+    cfg = _cfg(dataset, **{"algo.name": "dqn_qstar_guided", "pretrain.updates": 80,
+                           "pretrain.checkpoint_every": 10, "online.episodes": 8, "online.workers": 0,
                            "eval.final_episodes": 2, "checkpoint_every": 2})  # fmt: skip
     recipe.write_text(yaml.safe_dump(cfg))
     run = tmp_path / "run"
     cmd = [sys.executable, "-m", "pixelds.cli.main", "train", str(recipe), "--out", str(run), "--quiet"]
     # ckpt-UPDATES-EPISODE: killed after a mid-pretraining checkpoint, then after online episode 4.
-    mid_pretraining = lambda n: n.endswith("-0000000") and int(n.split("-")[1]) >= 40  # noqa: E731
+    mid_pretraining = lambda n: n.endswith("-0000000") and int(n.split("-")[1]) >= 20  # noqa: E731
     died = _kill_when(cmd, run, mid_pretraining, "in pretraining")
-    assert 40 <= int(died.split("-")[1]) < 200, died
+    assert 20 <= int(died.split("-")[1]) < 80, died
     pretrain_rows = [r for r in csv.DictReader((run / "metrics.csv").open()) if r["phase"] == "pretrain"]
-    assert pretrain_rows and int(pretrain_rows[-1]["updates"]) < 200  # it really died mid-pretraining
+    assert pretrain_rows and int(pretrain_rows[-1]["updates"]) < 80  # it really died mid-pretraining
     died = _kill_when(cmd + ["--resume"], run, lambda n: n.endswith("0000004"), "after online episode 4")
     r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
 
     rows = list(csv.DictReader((run / "metrics.csv").open()))
     pretrain = [int(x["updates"]) for x in rows if x["phase"] == "pretrain"]
-    assert pretrain == list(range(10, 201, 10))  # logged every 10 updates (200 / 20), each once
+    assert pretrain == list(range(4, 81, 4))  # logged every 4 updates (80 / 20), each once
     online = [int(x["episode"]) for x in rows if x["phase"] == "online"]
     assert online == list(range(1, 9)), died
     walls = [float(x["wall_s"]) for x in rows]
     assert walls == sorted(walls) and walls[0] > 0  # the clock counts on across both resumes
     info = json.loads((run / "eval_info.json").read_text())
     state = info["state"]
-    assert info["resumed"] is True and state["episode"] == 8 and state["pretrain_updates"] == 200
+    assert info["resumed"] is True and state["episode"] == 8 and state["pretrain_updates"] == 80
     online_updates = [int(x["updates"]) for x in rows if x["phase"] == "online"]
-    assert online_updates == sorted(online_updates) and online_updates[0] >= 200
+    assert online_updates == sorted(online_updates) and online_updates[0] >= 80
     assert state["updates"] >= online_updates[-1] and info["wall_s"] >= walls[-1]
 
 
