@@ -140,9 +140,10 @@ def compute_loss(
     terms: dict[str, float] = {}
     total = torch.zeros((), device=b.depth.device)
     need_map = algo.imitation is not None
+    with_stage = stage_weight > 0
     stage = None
     if need_map:
-        if stage_weight > 0:
+        if with_stage:
             q_map, stage = net.q_all_and_stage(b.depth, b.in_hand, b.holding)
         else:
             q_map = net.q_all(b.depth, b.in_hand, b.holding)
@@ -152,10 +153,9 @@ def compute_loss(
         q_sa = flat.gather(1, idx.unsqueeze(1)).squeeze(1)
     else:
         q_map = None
-        if stage_weight > 0:
-            q_sa, stage = net.q_at(b.depth, b.in_hand, b.holding, b.action, with_stage=True)
-        else:
-            q_sa = net.q_at(b.depth, b.in_hand, b.holding, b.action)
+        extra = {"with_stage": True} if with_stage else {}
+        out = net.q_at(b.depth, b.in_hand, b.holding, b.action, **extra)
+        q_sa, stage = out if with_stage else (out, None)
     errors = torch.zeros_like(q_sa)
     if algo.value == "td":
         with torch.no_grad():
