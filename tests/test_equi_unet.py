@@ -109,6 +109,12 @@ def test_cached_filters_follow_optimizer_steps_and_loaded_weights(tmp_path: Path
     with torch.no_grad():
         before = model.q_all(depth, in_hand, hold)
         assert torch.equal(model.q_all(depth, in_hand, hold), before)  # cached filters, same result
+        convs = [m for m in model.modules() if isinstance(m, SteerableConv)]
+        expanded = sum(m.expansions for m in convs)
+        model.train()  # online training switches around every action: that alone must not re-expand
+        model.eval()
+        assert torch.equal(model.q_all(depth, in_hand, hold), before)
+        assert sum(m.expansions for m in convs) == expanded
     saved = save_network(model, tmp_path / "ckpt")
     model.train()
     opt = torch.optim.SGD(model.parameters(), lr=0.1)

@@ -123,3 +123,31 @@ def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
     table = png.with_suffix(".md").read_text()
     assert "| tiny-b | 0 of 2 finished |" in table and "no final evaluation yet" in table
     assert "nan" not in table and "| tiny-a | 2 |" in table
+
+
+def test_stopping_a_sweep_stops_its_runs(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from pixelds.learning.run_dir import RunDir
+
+    recipe = _write(tmp_path, {
+        "name": "long", "task": "block_stacking", "env": {"num_cubes": 2}, "seeds": [0],
+        "network": {"arch": "unet", "unet_channels": 8}, "algo": {"name": "dqn", "lr": 1e-3},
+        "online": {"episodes": 10_000, "workers": 0}, "eval": {"final_episodes": 0}, "checkpoint_every": 1,
+    })  # fmt: skip
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "pixelds.cli.main", "sweep", str(recipe), "--out", str(out)]
+    sweep = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    latest = out / "base/seed-0/checkpoints/LATEST"
+    deadline = time.time() + 120
+    while not latest.is_file() and time.time() < deadline and sweep.poll() is None:
+        time.sleep(0.1)
+    assert latest.is_file(), "the run never checkpointed"
+    sweep.send_signal(signal.SIGTERM)
+    stdout, _ = sweep.communicate(timeout=60)
+    assert sweep.returncode == 130 and "stopped: 1 runs interrupted" in stdout
+    with RunDir(out / "base/seed-0").lock():  # the run's process is gone with the sweep, not orphaned
+        pass

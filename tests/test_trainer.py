@@ -35,7 +35,7 @@ def _cfg(dataset: Path, **over) -> dict:
         "name": "test",
         "task": "block_stacking",
         "env": {"num_cubes": 3},
-        "network": {"arch": "unet", "unet_channels": 16},
+        "network": {"arch": "unet", "unet_channels": 8},  # cheap: most tests check bookkeeping, not learning
         "algo": {"name": "bc", "lr": 1e-3, "batch_size": 16},
         "datasets": [{"path": str(dataset)}],
         "pretrain": {"updates": 150},
@@ -54,7 +54,9 @@ def test_pretraining_on_expert_episodes_beats_a_random_policy(dataset, tmp_path)
     import pixelds
     from pixelds.learning.evaluate import random_policy_factory, run_episodes
 
-    result = train(from_dict(TrainConfig, _cfg(dataset)), tmp_path / "run", progress=False)
+    # 60 updates of the 16-channel unet give 95% here (40 updates: 85%; random: 0%).
+    cfg = _cfg(dataset, **{"network.unet_channels": 16, "pretrain.updates": 60})
+    result = train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
     env = pixelds.make("block_stacking", num_cubes=3)
     seeds = [ep["seed"] for ep in result["episodes"]]
     random = run_episodes(env, random_policy_factory(0), seeds)
@@ -107,7 +109,7 @@ def test_sigkill_in_pretraining_and_online_resumes_counting_each_update_and_epis
     import json
 
     recipe = tmp_path / "recipe.yaml"
-    cfg = _cfg(dataset, **{"algo.name": "dqn_qstar_guided", "pretrain.updates": 80,
+    cfg = _cfg(dataset, **{"algo.name": "dqn_qstar_guided", "pretrain.updates": 40,
                            "pretrain.checkpoint_every": 10, "online.episodes": 8, "online.workers": 0,
                            "eval.final_episodes": 2, "checkpoint_every": 2})  # fmt: skip
     recipe.write_text(yaml.safe_dump(cfg))
@@ -116,25 +118,25 @@ def test_sigkill_in_pretraining_and_online_resumes_counting_each_update_and_epis
     # ckpt-UPDATES-EPISODE: killed after a mid-pretraining checkpoint, then after online episode 4.
     mid_pretraining = lambda n: n.endswith("-0000000") and int(n.split("-")[1]) >= 20  # noqa: E731
     died = _kill_when(cmd, run, mid_pretraining, "in pretraining")
-    assert 20 <= int(died.split("-")[1]) < 80, died
+    assert 20 <= int(died.split("-")[1]) < 40, died
     pretrain_rows = [r for r in csv.DictReader((run / "metrics.csv").open()) if r["phase"] == "pretrain"]
-    assert pretrain_rows and int(pretrain_rows[-1]["updates"]) < 80  # it really died mid-pretraining
+    assert pretrain_rows and int(pretrain_rows[-1]["updates"]) < 40  # it really died mid-pretraining
     died = _kill_when(cmd + ["--resume"], run, lambda n: n.endswith("0000004"), "after online episode 4")
     r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
 
     rows = list(csv.DictReader((run / "metrics.csv").open()))
     pretrain = [int(x["updates"]) for x in rows if x["phase"] == "pretrain"]
-    assert pretrain == list(range(4, 81, 4))  # logged every 4 updates (80 / 20), each once
+    assert pretrain == list(range(2, 41, 2))  # logged every 2 updates (40 / 20), each once
     online = [int(x["episode"]) for x in rows if x["phase"] == "online"]
     assert online == list(range(1, 9)), died
     walls = [float(x["wall_s"]) for x in rows]
     assert walls == sorted(walls) and walls[0] > 0  # the clock counts on across both resumes
     info = json.loads((run / "eval_info.json").read_text())
     state = info["state"]
-    assert info["resumed"] is True and state["episode"] == 8 and state["pretrain_updates"] == 80
+    assert info["resumed"] is True and state["episode"] == 8 and state["pretrain_updates"] == 40
     online_updates = [int(x["updates"]) for x in rows if x["phase"] == "online"]
-    assert online_updates == sorted(online_updates) and online_updates[0] >= 80
+    assert online_updates == sorted(online_updates) and online_updates[0] >= 40
     assert state["updates"] >= online_updates[-1] and info["wall_s"] >= walls[-1]
 
 
@@ -226,6 +228,25 @@ def test_run_folder_of_another_config_is_refused(dataset, tmp_path):
         train(from_dict(TrainConfig, other), tmp_path / "run", resume=True, progress=False)
 
 
+def test_a_second_trainer_in_a_run_folder_is_refused_and_a_refused_new_folder_is_removed(dataset, tmp_path):
+    import os
+
+    from pixelds.learning.run_dir import RunDir
+
+    cfg = from_dict(TrainConfig, _cfg(dataset, **{"pretrain.updates": 2, "eval.final_episodes": 0}))
+    run = tmp_path / "run"
+    held = f"another pixelds process \\(pid {os.getpid()}\\) is training"
+    # As a sweep's orphaned run would hold it (flock locks per open file, so this process conflicts too).
+    with RunDir(run).lock(), pytest.raises(PixeldsError, match=held):
+        train(cfg, run, resume=True, progress=False)
+    train(cfg, run, progress=False)  # free again
+    assert (run / "eval_info.json").is_file()
+    bad = from_dict(TrainConfig, _cfg(Path("/no/such/ds"), **{"eval.final_episodes": 0}))
+    with pytest.raises(PixeldsError):
+        train(bad, tmp_path / "new", progress=False)
+    assert not (tmp_path / "new").exists()
+
+
 def test_selection_reports_the_best_network_on_selection_seeds(dataset, tmp_path, monkeypatch):
     import json
 
@@ -298,6 +319,6 @@ def test_init_starts_from_another_runs_network_and_augmentation_fills_the_buffer
     pre = result["prefill"]
     # Three copies per episode, fewer only for an episode whose copies kept leaving the workspace.
     assert 2 * pre["transitions"] < pre["copy_transitions"] <= 3 * pre["transitions"]
-    bad = _cfg(dataset, **{"init": str(first), "network.arch": "equi_unet"})
+    bad = _cfg(dataset, **{"init": str(first), "network.arch": "equi_unet", "network.unet_channels": 16})
     with pytest.raises(PixeldsError, match="init: .*architecture 'unet'"):
         train(from_dict(TrainConfig, bad), tmp_path / "third", progress=False)

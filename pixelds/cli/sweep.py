@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -64,6 +65,8 @@ def run(args: argparse.Namespace) -> int:
         if unknown:
             raise ValueError(f"unknown variants: {', '.join(sorted(unknown))}")
         runs = [r for r in runs if r.variant in args.variants]
+    # Seed-major: every variant's seed 0 before any seed 1, so a sweep stopped early still compares them all.
+    runs.sort(key=lambda r: r.seed)
     todo = [r for r in runs if _status(r.out) != "done"]
     print(f"{len(runs)} runs ({len(runs) - len(todo)} already done) -> {out_root}")
     # Datasets shared by several runs are made once, here, rather than raced for by the runs.
@@ -97,25 +100,44 @@ def run(args: argparse.Namespace) -> int:
         env.update(OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
         pending = list(todo)
         active: list[tuple[subprocess.Popen, object, object]] = []
-        while pending or active:
-            while pending and len(active) < max(1, args.parallel):
-                r = pending.pop(0)
-                log_path = _log_path(out_root, r)
-                log_path.parent.mkdir(parents=True, exist_ok=True)
-                log = open(log_path, "a")  # noqa: SIM115 - closed when the run ends
-                active.append(
-                    (subprocess.Popen(_train_cmd(args, r), env=env, stdout=log, stderr=log), r, log)
-                )
-            time.sleep(1.0)
-            for item in list(active):
-                proc, r, log = item
-                if proc.poll() is not None:
-                    log.close()
-                    active.remove(item)
-                    ok = proc.returncode == 0
-                    if not ok:
-                        failed.append(r)
-                    print(f"  {'done' if ok else 'FAIL'}  {r.variant} seed {r.seed}"
-                          + ("" if ok else f" (see {_log_path(out_root, r)})"))  # fmt: skip
+        signal.signal(signal.SIGTERM, _interrupt)
+        try:
+            _run_local(args, out_root, env, pending, active, failed)
+        except KeyboardInterrupt:
+            # Stopping the sweep stops its runs (each resumes from its last checkpoint on the next sweep)
+            # rather than leaving them to run on beside a restarted sweep.
+            for proc, _, _ in active:
+                proc.terminate()
+            for proc, _, log in active:
+                proc.wait()
+                log.close()
+            print(f"stopped: {len(active)} runs interrupted; rerun the same command to resume them")
+            return 130
     print(f"finished: {len(todo) - len(failed)} ok, {len(failed)} failed; plot with: pixelds plot {out_root}")
     return 1 if failed else 0
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def _run_local(args, out_root: Path, env: dict, pending: list, active: list, failed: list) -> None:
+    """Start runs as slots free up until every run has ended; failed ones are appended to ``failed``."""
+    while pending or active:
+        while pending and len(active) < max(1, args.parallel):
+            r = pending.pop(0)
+            log_path = _log_path(out_root, r)
+            log_path.parent.mkdir(parents=True, exist_ok=True)
+            log = open(log_path, "a")  # noqa: SIM115 - closed when the run ends
+            active.append((subprocess.Popen(_train_cmd(args, r), env=env, stdout=log, stderr=log), r, log))
+        time.sleep(1.0)
+        for item in list(active):
+            proc, r, log = item
+            if proc.poll() is not None:
+                log.close()
+                active.remove(item)
+                ok = proc.returncode == 0
+                if not ok:
+                    failed.append(r)
+                print(f"  {'done' if ok else 'FAIL'}  {r.variant} seed {r.seed}"
+                      + ("" if ok else f" (see {_log_path(out_root, r)})"))  # fmt: skip

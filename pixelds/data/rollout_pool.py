@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import sys
 import threading
 import time
 from collections import deque
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures import wait as wait_futures
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 
 from pixelds.data.features import EpisodeRecord
 from pixelds.data.spec import GenerationSpec
@@ -62,6 +64,14 @@ def _rollout(seed: int) -> tuple[EpisodeRecord, float]:
     t = time.perf_counter()
     rec = rollout_expert(_ENV, seed)
     return rec, time.perf_counter() - t
+
+
+def _script_hint() -> str:
+    """Spawned workers import the main script: one that calls pixelds unguarded kills each at start-up."""
+    main = getattr(sys.modules.get("__main__"), "__file__", None)
+    if not main or {"pixelds", "pytest", "_pytest"} & set(Path(main).parts):
+        return ""
+    return f', or {Path(main).name} calls pixelds outside `if __name__ == "__main__":` (workers import it)'
 
 
 class RolloutPool:
@@ -120,8 +130,8 @@ class RolloutPool:
         if self.restarts > self.max_restarts:
             raise PixeldsError(
                 f"simulator worker processes died {self.restarts} times (the last while rolling out seed "
-                f"{seed}): killed, out of memory or crashed in the simulator; committed shards are kept, "
-                "rerun with --resume"
+                f"{seed}): killed, out of memory or crashed in the simulator{_script_hint()}; committed "
+                "shards are kept, rerun with --resume"
             )
         self._kill()
         self._pool = self._new_pool()

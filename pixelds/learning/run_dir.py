@@ -3,6 +3,7 @@
 ::
 
     RUN/
+      .lock                  held by the process training in RUN: a second one is refused
       config.yaml            the resolved training config; a resume must match it (except threads)
       metrics.csv            one row per online episode (and per logging interval of pretraining)
       eval_info.json         final held-out evaluation
@@ -21,10 +22,13 @@ kill leaves the previous checkpoint usable.
 from __future__ import annotations
 
 import csv
+import fcntl
 import io
 import json
 import os
 import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import yaml
@@ -64,6 +68,35 @@ class RunDir:
     def __init__(self, root: str | Path):
         self.root = Path(root)
 
+    @contextmanager
+    def lock(self) -> Iterator[None]:
+        """Exclusive while training: two processes in one run folder would interleave metrics and
+        checkpoints (a sweep restarted beside its own orphaned runs did). A new folder that a failed
+        start (a missing dataset, say) leaves with nothing but its config is removed again, so the same
+        command works once the input is fixed."""
+        created = not self.root.exists()
+        self.root.mkdir(parents=True, exist_ok=True)
+        path = self.root / ".lock"
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                pid = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+                raise PixeldsError(
+                    f"another pixelds process (pid {pid}) is training in {self.root}; wait for it or stop it"
+                ) from None
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}\n".encode())
+            try:
+                yield
+            except BaseException:
+                if created and {q.name for q in self.root.iterdir()} <= {".lock", "config.yaml"}:
+                    shutil.rmtree(self.root, ignore_errors=True)
+                raise
+        finally:
+            os.close(fd)
+
     @property
     def config_path(self) -> Path:
         return self.root / "config.yaml"
@@ -86,7 +119,7 @@ class RunDir:
             if _identity(stored) != _identity(yaml.safe_load(resolved)):
                 raise PixeldsError(f"run folder {self.root} belongs to another config; choose another folder")
             return
-        if self.root.exists() and any(self.root.iterdir()):
+        if self.root.exists() and any(q.name != ".lock" for q in self.root.iterdir()):
             raise PixeldsError(f"{self.root} is not empty and is not a pixelds run folder")
         self.root.mkdir(parents=True, exist_ok=True)
         _write_atomic(self.config_path, resolved)

@@ -265,6 +265,10 @@ class Trainer:
 
     # ------------------------------------------------------------------ main loop
     def train(self) -> dict:
+        with self.run.lock():
+            return self._train()
+
+    def _train(self) -> dict:
         cfg = self.cfg
         self.run.prepare(cfg, self.resume)
         t0 = time.perf_counter()

@@ -4,8 +4,10 @@
 # mode, variants *_prefill). Thesis settings kept: gamma 0.5, batch 32 for the DQN variants and 16 for the
 # others (the algorithm default), a 100k buffer, epsilon 0.5 -> 0 over the first 60% of the episodes.
 # Chosen for this CPU: the equivariant equi_unet (the fastest network that learns these tasks here: 17 ms
-# per greedy action, 0.28 s per batch-16 update on 2 threads), Adam lr 1e-4 (the thesis's 5e-6 was for
-# 10k-25k episodes on a GPU), 0.25 updates per environment step and 1500 episodes, one simulator.
+# per greedy action, 0.28 s per batch-16 update on 2 threads), 1500 episodes, one simulator, and 0.125
+# updates per environment step (about 1,300 updates a run) so that one run takes about half an hour on one
+# core: a sweep of 42 runs is then ~10 core-hours and spans sessions. With so few updates, Adam lr 3e-4
+# (the thesis's 5e-6 was for 10k-25k episodes and an update every step on a GPU).
 #   pixelds sweep recipes/thesis_cpu/4.3_block_stacking.yaml threads=1 --parallel 2 --out results/thesis_cpu/block_stacking
 #   pixelds plot results/thesis_cpu/block_stacking --metric train --window 100 --out results/thesis_cpu/block_stacking.png
 name: thesis_cpu-4.3-block_stacking
@@ -13,16 +15,16 @@ task: block_stacking
 seeds: [0, 1, 2]
 device: cpu
 network: {arch: equi_unet}
-algo: {name: dqn, lr: 1.0e-4, gamma: 0.5}
+algo: {name: dqn, lr: 3.0e-4, gamma: 0.5}
 buffer: {capacity: 100000}
 online:
   episodes: 1500
   workers: 1
-  updates_per_step: 0.25
+  updates_per_step: 0.125
   eps_start: 0.5
   eps_end: 0.0
   eps_episodes: 900
-eval: {every: 250, episodes: 20, final_episodes: 100}
+eval: {every: 500, episodes: 20, final_episodes: 100}
 checkpoint_every: 100
 variants:
   - {name: dqn, overrides: [algo.name=dqn]}

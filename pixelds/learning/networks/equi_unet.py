@@ -73,6 +73,7 @@ class SteerableConv(nn.Module):
                 module._non_persistent_buffers_set.add(name)  # the sampled basis is rebuilt from the types
         self.padding = kernel_size // 2
         self._cache: tuple[tuple, torch.Tensor, torch.Tensor | None] | None = None
+        self.expansions = 0  # filters expanded for no-grad calls (for tests and benchmarks)
         with torch.no_grad():
             # e2cnn's generalised He init gives filters of variance ~1/fan_in (0.7x He's std, and 0.16x
             # for the scalar -> regular lifting layer): through the 15 ReLU layers of a U-Net the signal
@@ -83,8 +84,11 @@ class SteerableConv(nn.Module):
             self.conv.weights.mul_(math.sqrt(2.0 / fan_in) / weight.std().clamp(min=1e-12))
 
     def train(self, mode: bool = True) -> SteerableConv:
+        # Not R2Conv.train, which expands and stores a filter of its own on every switch to eval. The cache
+        # is kept across switches (the version key sees optimizer steps and loads): online training
+        # switches to eval and back around every action, and expanding all 15 filters again made half of
+        # each greedy call.
         self.training = mode
-        self._cache = None
         return self
 
     def _version(self) -> tuple:
@@ -104,6 +108,7 @@ class SteerableConv(nn.Module):
             return weight.contiguous(memory_format=torch.channels_last), bias
         key = self._version()
         if self._cache is None or self._cache[0] != key:
+            self.expansions += 1
             weight, bias = self.conv.expand_parameters()
             self._cache = (key, weight.contiguous(memory_format=torch.channels_last), bias)
         return self._cache[1], self._cache[2]
