@@ -92,6 +92,9 @@ def test_cli_rejects_bad_override_in_one_line(tmp_path, capsys):
     assert main(["train", str(ROOT / "quickstart.yaml"), "online.episods=3"]) == 1
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "online.episods: unknown key" in err
+    # Overrides after a flag are overrides too, not "unrecognized arguments".
+    assert main(["train", str(ROOT / "quickstart.yaml"), "--quiet", "online.episods=3"]) == 1
+    assert "online.episods: unknown key" in capsys.readouterr().err
 
 
 def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
