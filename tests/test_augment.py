@@ -145,6 +145,40 @@ def test_copies_keep_in_hand_tau_and_flags_and_leave_unknown_actions_unknown(hb3
         assert not np.array_equal(copy.depth, episode.depth)
 
 
+def test_per_batch_transforms_move_each_transition_like_a_copy_and_keep_it_in_view(hb3):
+    from dataclasses import asdict
+
+    from pixelds.learning.augment import augment_batch
+    from pixelds.learning.buffer import ReplayBuffer
+
+    episode, poses, shapes, ws = hb3
+    buf = ReplayBuffer(capacity=100, seed=0)
+    buf.add_episode(**asdict(episode))
+    batch = buf.sample(32)
+    moved, chosen = augment_batch(batch, R, np.random.default_rng(3))
+    assert sum(g is not None for g in chosen) >= 28  # a handful may find no transform in view
+    assert len({(g.k, g.shift) for g in chosen if g is not None}) > 10  # fresh transforms, not one
+    for i, g in enumerate(chosen):
+        for key in ("in_hand", "holding", "next_in_hand", "reward", "done", "tau", "tau_next", "index"):
+            np.testing.assert_array_equal(getattr(moved, key)[i], getattr(batch, key)[i])
+        if g is None:
+            np.testing.assert_array_equal(moved.depth[i], batch.depth[i])
+            continue
+        # The same as moving the whole episode by g: state, next state and both actions together.
+        np.testing.assert_array_equal(moved.depth[i], g.map_image(batch.depth[i]))
+        np.testing.assert_array_equal(moved.next_depth[i], g.map_image(batch.next_depth[i]))
+        np.testing.assert_array_equal(moved.action[i], g.map_actions(batch.action[i : i + 1], 90)[0])
+        assert g.keeps_arrays_in_view(np.stack([batch.depth[i], batch.next_depth[i]]), [batch.action[i]])
+        # The moved pick lands on the object the original one did (the object maps moved by g in the world).
+        t = int(batch.index[i])  # one episode from slot 0: slot = step
+        if not episode.holding[t]:
+            r, c, _ = batch.action[i]
+            r2, c2, _ = moved.action[i]
+            assert top_object(object_maps(poses[t], shapes, ws), r, c) == top_object(
+                object_maps(poses[t], shapes, ws, g), r2, c2
+            )
+
+
 def test_rejected_copies_never_leave_the_workspace():
     # One cube pressed against the last rows: every transform that would push it out is refused.
     depth = np.zeros((2, 90, 90), np.float32)

@@ -71,7 +71,7 @@ def test_pretraining_on_expert_episodes_beats_a_random_policy(dataset, tmp_path)
 def test_online_finetuning_logs_every_episode_and_checkpoints(dataset, tmp_path):
     cfg = _cfg(dataset, **{"algo.name": "adet_qstar", "pretrain.updates": 20, "online.episodes": 4,
                            "online.workers": 0, "eval.every": 2, "eval.episodes": 2, "eval.final_episodes": 2,
-                           "checkpoint_every": 2})  # fmt: skip
+                           "checkpoint_every": 2, "augment.per_batch": True})  # fmt: skip
     result = train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
     assert result["state"]["episode"] == 4 and result["state"]["env_steps"] >= 4
     import csv

@@ -15,14 +15,20 @@ Transforming the whole episode with one ``g`` keeps each transition's next state
 so copies are valid for TD and Q* targets alike. A transform is rejected when it would move any object
 pixel of any state (a height above ``min_height``) or any action pixel out of the heightmap; another
 is drawn instead (up to ``max_tries`` per copy), so an episode near the edge may get fewer copies.
+:func:`augment_batch` does the same per sampled transition (a fresh ``g`` for each, state and next
+state together), so every update sees new copies.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from pixelds.learning.buffer import Batch
 
 MIN_HEIGHT = 0.002  # metres: a pixel higher than this belongs to an object and must stay in view
 
@@ -89,9 +95,16 @@ class Transform:
 
     def keeps_in_view(self, episode: Episode, min_height: float = MIN_HEIGHT) -> bool:
         """Whether every object pixel of every state and every action pixel stays inside the heightmap."""
-        size = episode.depth.shape[-1]
-        _, rows, cols = np.nonzero(episode.depth > min_height)
-        acts = np.concatenate([episode.action, episode.expert_action])
+        return self.keeps_arrays_in_view(episode.depth, [episode.action, episode.expert_action], min_height)
+
+    def keeps_arrays_in_view(
+        self, depth: np.ndarray, actions: list[np.ndarray], min_height: float = MIN_HEIGHT
+    ) -> bool:
+        """The same test for heightmaps (..., H, W) and action arrays (N, 3) given directly."""
+        size = depth.shape[-1]
+        hit = np.nonzero(depth > min_height)
+        rows, cols = hit[-2], hit[-1]
+        acts = np.concatenate([np.asarray(a, np.int64).reshape(-1, 3) for a in actions])
         acts = acts[(acts >= 0).all(axis=1)]
         r, c = self.map_points(np.concatenate([rows, acts[:, 0]]), np.concatenate([cols, acts[:, 1]]), size)
         return bool(((r >= 0) & (r < size) & (c >= 0) & (c < size)).all())
@@ -106,6 +119,49 @@ class Transform:
         )
 
 
+def random_transform(
+    depth: np.ndarray,
+    actions: list[np.ndarray],
+    num_rotations: int,
+    rng: np.random.Generator,
+    max_shift: int = 10,
+    max_tries: int = 10,
+) -> Transform | None:
+    """A random non-identity transform that keeps ``depth``'s objects and ``actions`` in view, or None."""
+    for _ in range(max_tries):
+        k = int(rng.integers(0, 2 * num_rotations))
+        shift = tuple(int(s) for s in rng.integers(-max_shift, max_shift + 1, size=2))
+        if k == 0 and shift == (0, 0):
+            continue
+        g = Transform(k, num_rotations, shift)
+        if g.keeps_arrays_in_view(depth, actions):
+            return g
+    return None
+
+
+def augment_batch(
+    batch: Batch, num_rotations: int, rng: np.random.Generator, max_shift: int = 10
+) -> tuple[Batch, list[Transform | None]]:
+    """``batch`` with each transition moved by its own random transform (None: left as it was, when
+    no transform kept it in view). State and next state move together; in-hand images, tau*, rewards
+    and flags are unchanged, as for episode copies."""
+    depth, next_depth = batch.depth.copy(), batch.next_depth.copy()
+    action, expert = batch.action.copy(), batch.expert_action.copy()
+    size = depth.shape[-1]
+    chosen: list[Transform | None] = []
+    for i in range(len(depth)):
+        # A terminal transition's next state is an arbitrary slot, never used: it need not stay in view.
+        states = depth[i] if batch.done[i] else np.stack([depth[i], next_depth[i]])
+        g = random_transform(states, [action[i], expert[i]], num_rotations, rng, max_shift)
+        chosen.append(g)
+        if g is None:
+            continue
+        depth[i], next_depth[i] = g.map_image(depth[i]), g.map_image(next_depth[i])
+        action[i] = g.map_actions(action[i : i + 1], size)[0]
+        expert[i] = g.map_actions(expert[i : i + 1], size)[0]
+    return replace(batch, depth=depth, next_depth=next_depth, action=action, expert_action=expert), chosen
+
+
 def se2_copies(
     episode: Episode,
     copies: int,
@@ -117,13 +173,9 @@ def se2_copies(
     """Up to ``copies`` transformed copies of ``episode`` (never the identity), each kept in view."""
     out = []
     for _ in range(copies):
-        for _ in range(max_tries):
-            k = int(rng.integers(0, 2 * num_rotations))
-            shift = tuple(int(s) for s in rng.integers(-max_shift, max_shift + 1, size=2))
-            if k == 0 and shift == (0, 0):
-                continue
-            g = Transform(k, num_rotations, shift)
-            if g.keeps_in_view(episode):
-                out.append(g.apply(episode))
-                break
+        g = random_transform(
+            episode.depth, [episode.action, episode.expert_action], num_rotations, rng, max_shift, max_tries
+        )
+        if g is not None:
+            out.append(g.apply(episode))
     return out

@@ -59,6 +59,9 @@ class AugmentSection:
     copies: int = 0  # transformed copies per demonstration episode (the published default is 9)
     max_shift: int = 10  # largest shift in pixels along each axis
     online: bool = False  # also store copies of every online episode
+    # Move every sampled transition by a fresh random transform at every update (state and next state
+    # together), on top of any stored copies: each update sees new scenes at no memory cost.
+    per_batch: bool = False
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from pixelds.env.seeds import EVAL_SEED_START
 from pixelds.errors import PixeldsError
 from pixelds.learning.algorithms import ALGORITHMS, Algorithm, TensorBatch, compute_loss
 from pixelds.learning.allocator import retain_freed_memory
-from pixelds.learning.augment import Episode, se2_copies
+from pixelds.learning.augment import Episode, augment_batch, se2_copies
 from pixelds.learning.buffer import ReplayBuffer
 from pixelds.learning.collector import EnvPool
 from pixelds.learning.config import TrainConfig
@@ -172,6 +172,9 @@ class Trainer:
         cfg = self.cfg.algo
         frac = cfg.expert_fraction if cfg.expert_fraction is not None else algo.expert_fraction
         batch = buf.sample(batch_size_for(algo, self.cfg), expert_fraction=frac)
+        aug = self.cfg.augment
+        if aug.per_batch:
+            batch, _ = augment_batch(batch, self.env_cfg.num_rotations, self._augment_rng, aug.max_shift)
         tb = TensorBatch.from_numpy(batch, self.device)
         loss, terms, errors = compute_loss(
             algo, net, target, tb, cfg.gamma, cfg.ce_weight, cfg.temperature, cfg.margin, cfg.stage_weight
