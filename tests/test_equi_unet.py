@@ -50,6 +50,43 @@ def test_quarter_turn_rotates_the_q_map_and_shifts_rotations_by_half(net, holdin
     assert q.std() > 1e-4  # not a constant map
 
 
+@pytest.mark.parametrize("after", [False, True], ids=["film-before-relu", "film-after-relu"])
+def test_a_film_shift_that_switches_a_level_off_flattens_the_map_only_before_the_relu(after):
+    """The failure seen on house_building_4 (seed 1): the top decoder level's FiLM (1 + scale -0.52,
+    shift -1.29) put every pre-activation below zero, the ReLU output was all zero, the pick Q map flat
+    (std 2e-8), and no gradient came back. With FiLM after the ReLU the map keeps detail and gradient."""
+    torch.manual_seed(0)
+    model = build_network(NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, film_after_relu=after))
+    depth, in_hand = scene(2, 32)
+    hold = torch.zeros(2, dtype=torch.long)
+    pick = model.pick
+    last = pick.cond[-1]
+    f = pick.film_fields[-1]  # the top level's fields: their (scale, shift) are the last 2f outputs
+    with torch.no_grad():  # scale 0, and a shift below every pre-activation of the level
+        last.weight[-2 * f :].zero_()
+        last.bias[-2 * f : -f] = 0.0
+        last.bias[-f:] = -100.0
+    q = model.q_all(depth, in_hand, hold)
+    q.std().backward()
+    grad = sum(float(p.grad.abs().sum()) for p in pick.up[-1].parameters())
+    if after:
+        assert q.std() > 1e-4 and grad > 0
+    else:
+        assert q.std() < 1e-6 and grad == 0
+
+
+def test_film_after_relu_keeps_the_quarter_turn_symmetry():
+    torch.manual_seed(2)
+    model = build_network(NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, film_after_relu=True))
+    depth, in_hand = scene(2, 32, seed=3)
+    hold = torch.tensor([0, 1])
+    with torch.no_grad():
+        q = model.q_all(depth, in_hand, hold)
+        turned = model.q_all(torch.rot90(depth, 1, (1, 2)), in_hand, hold)
+    expected = torch.roll(torch.rot90(q, 1, (2, 3)), 2, dims=1)
+    assert (turned - expected).abs().max() <= 1e-5 * max(1.0, q.abs().max().item()) and q.std() > 1e-4
+
+
 def test_a_yaw_step_of_the_scene_shifts_the_rotation_channels_forward():
     # Quarter turns shift the channels by R/2, which cannot tell +R/2 from -R/2, and pixels cannot turn a
     # scene by pi/R exactly. So check the library's conventions the network is built on: e2cnn's

@@ -2,7 +2,10 @@
 # episodes as recipes/imitation/house_building_4.yaml (equi_unet with the stage head, 2500 updates), with
 # 9 or 49 stored SE(2) copies per demonstration episode. The diagnosis found a generalisation gap (the
 # brick-or-cube choice is right on 27/30 training scenes and 15/30 held-out ones): more copies test
-# whether more scene diversity closes it.
+# whether more scene diversity closes it; copies49_fresh also moves every sampled transition by a fresh
+# transform at every update (augment.per_batch); copies49_film applies FiLM after the decoder's ReLUs
+# (network.film_after_relu), which seeds 1 and 2 needed: before them, a FiLM shift switched a decoder
+# level off within 200 updates and the Q map went flat.
 #   pixelds sweep recipes/ablation/house_building_4.yaml threads=1 --seeds 1 --variants copies49 --out results/ablation/house_building_4
 name: ablation-house_building_4
 task: house_building_4
@@ -21,3 +24,5 @@ eval: {final_episodes: 100}
 variants:
   - {name: copies9, overrides: [augment.copies=9]}
   - {name: copies49, overrides: [augment.copies=49]}
+  - {name: copies49_fresh, overrides: [augment.copies=49, augment.per_batch=true]}
+  - {name: copies49_film, overrides: [augment.copies=49, network.film_after_relu=true]}

@@ -52,6 +52,11 @@ class NetworkConfig:
     # optimal steps to go, trained by ``algo.stage_weight``. It makes the context carry the task's stage
     # (house_building_4: is the cube pair already built? then the brick, else a cube).
     stage_head: bool = False
+    # equi_unet: FiLM after each decoder ReLU instead of before it. Before it, one FiLM shift shared by a
+    # whole field can drive every pre-activation of a level below zero: that level, and the Q map after
+    # it, goes flat and no gradient reaches it again (house_building_4 seeds 1 and 2 died so within 200
+    # behaviour-cloning updates). Off by default so that existing checkpoints mean what they meant.
+    film_after_relu: bool = False
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHITECTURES:
@@ -80,6 +85,8 @@ class NetworkConfig:
             )
         if self.stage_head and self.arch != "equi_unet":
             raise ValueError(f"stage_head: only equi_unet has one, not {self.arch!r}")
+        if self.film_after_relu and self.arch != "equi_unet":
+            raise ValueError(f"film_after_relu: only for equi_unet, not {self.arch!r}")
 
     @property
     def is_fcn(self) -> bool:

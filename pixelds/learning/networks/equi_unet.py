@@ -204,7 +204,11 @@ class EquiUNetPrimitive(PrimitiveQNet):
         x = _field_film(x, films[0], g)
         for conv, skip, film in zip(self.up, reversed(skips[:-1]), films[1:], strict=True):
             x = F.interpolate(x, scale_factor=2.0, mode="nearest")
-            x = F.relu(_field_film(conv(torch.cat([x, skip], dim=1)), film, g), inplace=True)
+            x = conv(torch.cat([x, skip], dim=1))
+            if self.config.film_after_relu:
+                x = _field_film(F.relu(x, inplace=True), film, g)
+            else:
+                x = F.relu(_field_film(x, film, g), inplace=True)
         out = self.head(x)[:, :, before : before + h, before : before + w]
         if self.config.dueling:
             adv, value = out[:, :-1], out[:, -1:]
