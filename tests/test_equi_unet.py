@@ -75,9 +75,32 @@ def test_a_film_shift_that_switches_a_level_off_flattens_the_map_only_before_the
         assert q.std() < 1e-6 and grad == 0
 
 
-def test_film_after_relu_keeps_the_quarter_turn_symmetry():
+@pytest.mark.parametrize("leak", [0.0, 0.01], ids=["relu", "leaky"])
+def test_a_decoder_conv_pushed_below_zero_gets_a_gradient_only_with_a_leak(leak):
+    """Seed 2 of house_building_4: the top decoder conv's pre-activations all went negative (FiLM after
+    the ReLU then gives a constant), the map went flat and the conv got no gradient; a leak keeps one."""
+    torch.manual_seed(0)
+    cfg = NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, film_after_relu=True, leaky_relu=leak)
+    model = build_network(cfg)
+    depth, in_hand = scene(2, 32)
+    top = model.pick.up[-1].conv
+    with torch.no_grad():
+        top.bias.fill_(-100.0)
+    q = model.q_all(depth, in_hand, torch.zeros(2, dtype=torch.long))
+    q.std().backward()
+    grad = float(top.weights.grad.abs().sum())
+    inner = max(float(m.std()) for m in q[..., 2:-2, 2:-2])  # per scene; zero padding marks the border
+    if leak:
+        assert inner > 1e-4 and grad > 0
+    else:
+        assert inner < 1e-5 and grad == 0
+
+
+@pytest.mark.parametrize("leak", [0.0, 0.01], ids=["relu", "leaky"])
+def test_film_after_relu_and_a_leak_keep_the_quarter_turn_symmetry(leak):
     torch.manual_seed(2)
-    model = build_network(NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, film_after_relu=True))
+    cfg = NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, film_after_relu=True, leaky_relu=leak)
+    model = build_network(cfg)
     depth, in_hand = scene(2, 32, seed=3)
     hold = torch.tensor([0, 1])
     with torch.no_grad():

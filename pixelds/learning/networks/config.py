@@ -57,6 +57,9 @@ class NetworkConfig:
     # it, goes flat and no gradient reaches it again (house_building_4 seeds 1 and 2 died so within 200
     # behaviour-cloning updates). Off by default so that existing checkpoints mean what they meant.
     film_after_relu: bool = False
+    # equi_unet: negative slope of the activations (0: ReLU). A decoder conv whose pre-activations all went
+    # negative also flattens the map (seed 2); with a leak it still gets a gradient and can recover.
+    leaky_relu: float = 0.0
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHITECTURES:
@@ -85,6 +88,10 @@ class NetworkConfig:
             )
         if self.stage_head and self.arch != "equi_unet":
             raise ValueError(f"stage_head: only equi_unet has one, not {self.arch!r}")
+        if not 0.0 <= self.leaky_relu < 1.0:
+            raise ValueError(f"leaky_relu: must be in [0, 1), got {self.leaky_relu}")
+        if self.leaky_relu and self.arch != "equi_unet":
+            raise ValueError(f"leaky_relu: only for equi_unet, not {self.arch!r}")
         if self.film_after_relu and self.arch != "equi_unet":
             raise ValueError(f"film_after_relu: only for equi_unet, not {self.arch!r}")
 

@@ -175,6 +175,11 @@ class EquiUNetPrimitive(PrimitiveQNet):
         with torch.no_grad():
             self.cond[-1].weight.mul_(0.1)  # near-identity FiLM at the start, as in ``unet``
 
+    def _act(self, x: torch.Tensor) -> torch.Tensor:
+        # Pointwise, so equivariant on regular fields; a leak keeps a unit that went negative trainable.
+        slope = self.config.leaky_relu
+        return F.leaky_relu(x, slope, inplace=True) if slope else F.relu(x, inplace=True)
+
     def forward(
         self,
         depth: torch.Tensor,
@@ -189,7 +194,7 @@ class EquiUNetPrimitive(PrimitiveQNet):
         for level, (conv_a, conv_b) in enumerate(self.down):
             if level:
                 x = F.max_pool2d(x, 2)
-            x = F.relu(conv_b(F.relu(conv_a(x), inplace=True)), inplace=True)
+            x = self._act(conv_b(self._act(conv_a(x))))
             skips.append(x)
         # Invariant global context: pooled over space, then over each field's group channels.
         g = self.group_order
@@ -206,9 +211,9 @@ class EquiUNetPrimitive(PrimitiveQNet):
             x = F.interpolate(x, scale_factor=2.0, mode="nearest")
             x = conv(torch.cat([x, skip], dim=1))
             if self.config.film_after_relu:
-                x = _field_film(F.relu(x, inplace=True), film, g)
+                x = _field_film(self._act(x), film, g)
             else:
-                x = F.relu(_field_film(x, film, g), inplace=True)
+                x = self._act(_field_film(x, film, g))
         out = self.head(x)[:, :, before : before + h, before : before + w]
         if self.config.dueling:
             adv, value = out[:, :-1], out[:, -1:]
