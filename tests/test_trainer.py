@@ -322,3 +322,25 @@ def test_init_starts_from_another_runs_network_and_augmentation_fills_the_buffer
     bad = _cfg(dataset, **{"init": str(first), "network.arch": "equi_unet", "network.unet_channels": 16})
     with pytest.raises(PixeldsError, match="init: .*architecture 'unet'"):
         train(from_dict(TrainConfig, bad), tmp_path / "third", progress=False)
+
+
+def test_pretraining_warms_the_learning_rate_up_from_the_update_counter(dataset, tmp_path, monkeypatch):
+    from pixelds.learning.trainer import warmup_factor
+    from pixelds.typed_config import ConfigError
+
+    assert [warmup_factor(k, 4) for k in range(6)] == [0.25, 0.5, 0.75, 1.0, 1.0, 1.0]
+    assert warmup_factor(0, 0) == 1.0
+    seen = []
+    real = Trainer._update
+
+    def update(self, net, target, opt, buf, algo):
+        seen.append(opt.param_groups[0]["lr"])
+        return real(self, net, target, opt, buf, algo)
+
+    monkeypatch.setattr(Trainer, "_update", update)
+    cfg = _cfg(dataset, **{"pretrain.updates": 6, "pretrain.warmup": 4, "pretrain.lr": 2e-3,
+                           "eval.final_episodes": 0})  # fmt: skip
+    train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
+    assert seen == pytest.approx([5e-4, 1e-3, 1.5e-3, 2e-3, 2e-3, 2e-3])
+    with pytest.raises(ConfigError, match="pretrain.warmup"):
+        from_dict(TrainConfig, _cfg(dataset, **{"pretrain.warmup": -1}))

@@ -78,6 +78,9 @@ class PretrainSection:
     # Offline updates between checkpoints (0: only at the end). Thesis-scale pretraining is thousands of
     # updates; a kill loses at most this many. Cheap: the pre-fill is rebuilt, not saved (unless save_buffer).
     checkpoint_every: int = 200
+    # Learning rate ramped linearly from lr / warmup to lr over the first ``warmup`` updates: early Adam
+    # steps at the full rate can blow a fresh network's Q maps up (house_building_4 seed 2 diverged so).
+    warmup: int = 0
 
 
 @dataclass(frozen=True)
@@ -171,6 +174,8 @@ class TrainConfig:
             raise ConfigError("algo.stage_weight: needs network.stage_head: true (an equi_unet head)")
         if self.pretrain.checkpoint_every < 0:
             raise ConfigError("pretrain.checkpoint_every: must be >= 0 (0: checkpoint only at the end)")
+        if self.pretrain.warmup < 0:
+            raise ConfigError("pretrain.warmup: must be >= 0 (0: no warm-up)")
         if self.augment.copies < 0 or self.augment.max_shift < 0:
             raise ConfigError("augment: copies and max_shift must be >= 0")
         if self.online.exploration not in ("auto", "noise", "guided", "none"):

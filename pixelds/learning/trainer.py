@@ -319,15 +319,15 @@ class Trainer:
             return
         if len(buf) == 0:
             raise PixeldsError("pretrain.updates > 0 but the buffer is empty: list datasets to pre-fill from")
-        if cfg.pretrain.lr is not None:
-            for g in opt.param_groups:
-                g["lr"] = cfg.pretrain.lr
+        base_lr = cfg.pretrain.lr if cfg.pretrain.lr is not None else cfg.algo.lr
         bar = tqdm(
             total=total, initial=self.state.pretrain_updates, desc="pretrain", disable=not self.progress
         )
         log_every = max(1, min(100, total // 20))
         net.train()
         while self.state.pretrain_updates < total:
+            for g in opt.param_groups:  # from the counter, so a resumed run continues the same ramp
+                g["lr"] = base_lr * warmup_factor(self.state.pretrain_updates, cfg.pretrain.warmup)
             self._loss_log.append(self._update(net, target, opt, buf, self.pre_algo))
             self.state.pretrain_updates += 1
             bar.update(1)
@@ -584,6 +584,11 @@ def prepare_datasets(cfg: TrainConfig, progress: bool = True) -> list[str]:
             )
         out.append(ds.path)
     return out
+
+
+def warmup_factor(done: int, warmup: int) -> float:
+    """Share of the learning rate for the update after ``done`` updates: (done + 1) / warmup, then 1."""
+    return 1.0 if warmup <= 0 else min(1.0, (done + 1) / warmup)
 
 
 def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict:
