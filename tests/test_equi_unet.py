@@ -89,7 +89,7 @@ def test_a_decoder_conv_pushed_below_zero_gets_a_gradient_only_with_a_leak(leak)
     q = model.q_all(depth, in_hand, torch.zeros(2, dtype=torch.long))
     q.std().backward()
     grad = float(top.weights.grad.abs().sum())
-    inner = max(float(m.std()) for m in q[..., 2:-2, 2:-2])  # per scene; zero padding marks the border
+    inner = max(float(m.detach().std()) for m in q[..., 2:-2, 2:-2])  # per scene; padding marks the border
     if leak:
         assert inner > 1e-4 and grad > 0
     else:
