@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         env.update(OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
         pending = list(todo)
         active: list[tuple[subprocess.Popen, object, object]] = []
-        signal.signal(signal.SIGTERM, _interrupt)
+        previous = signal.signal(signal.SIGTERM, _interrupt)
         try:
             _run_local(args, out_root, env, pending, active, failed)
         except KeyboardInterrupt:
@@ -113,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
                 log.close()
             print(f"stopped: {len(active)} runs interrupted; rerun the same command to resume them")
             return 130
+        finally:
+            signal.signal(signal.SIGTERM, previous)  # a caller's own handler (main() called in-process)
     print(f"finished: {len(todo) - len(failed)} ok, {len(failed)} failed; plot with: pixelds plot {out_root}")
     return 1 if failed else 0
 
