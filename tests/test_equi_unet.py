@@ -110,6 +110,35 @@ def test_film_after_relu_and_a_leak_keep_the_quarter_turn_symmetry(leak):
     assert (turned - expected).abs().max() <= 1e-5 * max(1.0, q.abs().max().item()) and q.std() > 1e-4
 
 
+def test_scene_context_keeps_the_symmetry_and_reaches_the_map_and_the_stage():
+    torch.manual_seed(4)
+    cfg = NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, stage_head=True, context_cnn=4)
+    model = build_network(cfg)
+    depth, in_hand = scene(2, 32, seed=5)
+    hold = torch.tensor([0, 1])
+    with torch.no_grad():
+        q, stage = model.q_all_and_stage(depth, in_hand, hold)
+        for quarter in (1, 2, 3):
+            turned, turned_stage = model.q_all_and_stage(torch.rot90(depth, quarter, (1, 2)), in_hand, hold)
+            expected = torch.roll(torch.rot90(q, quarter, (2, 3)), quarter * 2, dims=1)
+            assert (turned - expected).abs().max() <= 1e-5 * max(1.0, q.abs().max().item())
+            assert torch.allclose(turned_stage, stage, atol=1e-5)
+        # The branch is not a quarter-turn-invariant function of one turn alone: only the average is.
+        branch = model.pick.scene
+        one_turn = branch.convs(depth.unsqueeze(1)).mean(dim=(2, 3))
+        other_turn = branch.convs(torch.rot90(depth, 1, (1, 2)).unsqueeze(1)).mean(dim=(2, 3))
+        assert (one_turn - other_turn).abs().max() > 1e-4
+    # Its gradient reaches it through both the map and the stage head.
+    for out in (q, stage):
+        model.zero_grad()
+        q_g, stage_g = model.q_all_and_stage(depth, in_hand, hold)
+        (q_g.square().mean() if out is q else stage_g.sum()).backward()
+        grad = model.pick.scene.convs[0].weight.grad
+        assert grad is not None and grad.abs().sum() > 0
+    with pytest.raises(ValueError, match="context_cnn: only for equi_unet"):
+        NetworkConfig(arch="unet", context_cnn=8)
+
+
 def test_a_yaw_step_of_the_scene_shifts_the_rotation_channels_forward():
     # Quarter turns shift the channels by R/2, which cannot tell +R/2 from -R/2, and pixels cannot turn a
     # scene by pi/R exactly. So check the library's conventions the network is built on: e2cnn's

@@ -7,7 +7,9 @@
 # (network.film_after_relu), which seeds 1 and 2 needed: before them, a FiLM shift switched a decoder
 # level off within 200 updates and the Q map went flat; copies49_leaky adds leaky activations (slope 0.01),
 # which seed 2 needed: its top decoder conv's pre-activations all went negative, flat map, no gradient;
-# copies49_leaky_warm also warms the learning rate up over 500 updates (seed 2 then diverged instead).
+# copies49_leaky_warm also warms the learning rate up over 500 updates (seed 2 then diverged instead);
+# copies49_ctx adds a quarter-turn-invariant plain CNN over the heightmap to the global context
+# (network.context_cnn): with the bottleneck's 32 numbers alone, the stage head said 9.4 at tau* 10.
 #   pixelds sweep recipes/ablation/house_building_4.yaml threads=1 --seeds 1 --variants copies49 --out results/ablation/house_building_4
 name: ablation-house_building_4
 task: house_building_4
@@ -30,3 +32,4 @@ variants:
   - {name: copies49_film, overrides: [augment.copies=49, network.film_after_relu=true]}
   - {name: copies49_leaky, overrides: [augment.copies=49, network.film_after_relu=true, network.leaky_relu=0.01]}
   - {name: copies49_leaky_warm, overrides: [augment.copies=49, network.film_after_relu=true, network.leaky_relu=0.01, pretrain.warmup=500]}
+  - {name: copies49_ctx, overrides: [augment.copies=49, network.film_after_relu=true, network.leaky_relu=0.01, pretrain.warmup=500, network.context_cnn=16]}

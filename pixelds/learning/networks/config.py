@@ -60,6 +60,12 @@ class NetworkConfig:
     # equi_unet: negative slope of the activations (0: ReLU). A decoder conv whose pre-activations all went
     # negative also flattens the map (seed 2); with a leak it still gets a gradient and can recover.
     leaky_relu: float = 0.0
+    # equi_unet: channels of a plain CNN over the whole heightmap whose pooled features, averaged over the
+    # four quarter turns of the scene (so exactly invariant to them), join the invariant global context
+    # (0: none). The equivariant bottleneck gives the context only 2 numbers per field (32 at the default
+    # size), and on house_building_4 they could not tell 'the cube pair stands' (tau* 8) from the first
+    # step (tau* 10) even on training scenes: the stage head said 9.4 for both.
+    context_cnn: int = 0
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHITECTURES:
@@ -94,6 +100,10 @@ class NetworkConfig:
             raise ValueError(f"leaky_relu: only for equi_unet, not {self.arch!r}")
         if self.film_after_relu and self.arch != "equi_unet":
             raise ValueError(f"film_after_relu: only for equi_unet, not {self.arch!r}")
+        if self.context_cnn < 0:
+            raise ValueError(f"context_cnn: must be >= 0, got {self.context_cnn}")
+        if self.context_cnn and self.arch != "equi_unet":
+            raise ValueError(f"context_cnn: only for equi_unet, not {self.arch!r}")
 
     @property
     def is_fcn(self) -> bool:

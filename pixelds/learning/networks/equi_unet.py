@@ -18,6 +18,8 @@ Group and fields (library: e2cnn, which builds the steerable filter bases; see t
   approximate for the other multiples of pi / R, which pixels cannot represent exactly.
 * Optional stage head (``stage_head``): a linear map from the invariant context to tau*, trained as an
   auxiliary loss, so the context has to carry how far the task has come (not only what is where).
+* Optional scene context (``context_cnn``): a small plain CNN over the whole heightmap, run on its four
+  quarter turns and averaged, so its features are exactly invariant to them; they join the context.
 * Conditioning stays invariant: the in-hand image is taken in the gripper frame, so rotating scene and
   pick together leaves it unchanged; it is embedded by a plain CNN. Global context is the bottleneck
   pooled over space and over each field's group channels. Both drive FiLM with one scale and shift per
@@ -166,7 +168,12 @@ class EquiUNetPrimitive(PrimitiveQNet):
         )
         self.film_fields = [fields[depth], *reversed(fields[:depth])]
         self.in_hand = InHandEmbedding(config.in_hand_size) if use_in_hand else None
-        cond_in = 2 * fields[depth] + (IN_HAND_EMBED if use_in_hand else 0)
+        self.scene = SceneContext(config.context_cnn) if config.context_cnn else None
+        cond_in = (
+            2 * fields[depth]
+            + (IN_HAND_EMBED if use_in_hand else 0)
+            + (self.scene.features if self.scene is not None else 0)
+        )
         self.cond = film_conditioning(cond_in, sum(self.film_fields))
         # Invariant like the context it reads, so the prediction is the same for every rotation of the scene.
         self.stage = nn.Linear(cond_in, 1) if config.stage_head else None
@@ -200,6 +207,8 @@ class EquiUNetPrimitive(PrimitiveQNet):
         g = self.group_order
         pooled = torch.cat([x.mean(dim=(2, 3)), x.amax(dim=(2, 3))], dim=1)
         context = [pooled.reshape(n, -1, g).amax(dim=2)]
+        if self.scene is not None:
+            context.append(self.scene(depth))
         if self.in_hand is not None:
             if in_hand is None:
                 raise ValueError("the place network needs the in-hand image")
@@ -223,6 +232,36 @@ class EquiUNetPrimitive(PrimitiveQNet):
         if with_stage:
             return out, self.stage(context).squeeze(1)
         return out
+
+
+class SceneContext(nn.Module):
+    """Heightmap (n, H, W) -> (n, 8c) features invariant to quarter turns of the scene.
+
+    Four stride-2 3x3 convs (c, 2c, 4c, 4c channels; about 3% of the U-Net's cost per turn), global mean
+    and max pooling, averaged over the four turns of the input: any quarter turn of the scene permutes
+    those four, so the average does not change (to float error).
+    """
+
+    def __init__(self, channels: int) -> None:
+        super().__init__()
+        c = channels
+        widths = [1, c, 2 * c, 4 * c, 4 * c]
+        layers: list[nn.Module] = []
+        for cin, cout in zip(widths[:-1], widths[1:], strict=True):
+            layers += [nn.Conv2d(cin, cout, 3, stride=2, padding=1), nn.ReLU(inplace=True)]
+        self.convs = nn.Sequential(*layers)
+        for module in self.convs:
+            if isinstance(module, nn.Conv2d):
+                nn.init.kaiming_normal_(module.weight, nonlinearity="relu")
+                nn.init.zeros_(module.bias)
+        self.features = 2 * widths[-1]
+
+    def forward(self, depth: torch.Tensor) -> torch.Tensor:
+        n = depth.shape[0]
+        turns = torch.cat([torch.rot90(depth, k, (1, 2)) for k in range(4)]).unsqueeze(1)
+        x = self.convs(turns)
+        pooled = torch.cat([x.mean(dim=(2, 3)), x.amax(dim=(2, 3))], dim=1)
+        return pooled.reshape(4, n, -1).mean(dim=0)
 
 
 def _field_film(x: torch.Tensor, params: torch.Tensor, group_order: int) -> torch.Tensor:
