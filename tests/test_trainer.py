@@ -84,6 +84,25 @@ def test_online_finetuning_logs_every_episode_and_checkpoints(dataset, tmp_path)
     assert len(ckpts) == 2  # the last two are kept
 
 
+def test_per_batch_online_moves_only_the_online_updates(dataset, tmp_path, monkeypatch):
+    from pixelds.learning import trainer as trainer_module
+
+    calls = []
+    real = trainer_module.augment_batch
+
+    def counting(batch, *args, **kwargs):
+        calls.append(len(batch.index))
+        return real(batch, *args, **kwargs)
+
+    monkeypatch.setattr(trainer_module, "augment_batch", counting)
+    cfg = _cfg(dataset, **{"algo.name": "dagger", "pretrain.updates": 5, "pretrain.algo": "bc",
+                           "online.episodes": 2, "online.workers": 0, "online.updates_per_step": 0.5,
+                           "eval.final_episodes": 1, "augment.per_batch_online": True})  # fmt: skip
+    result = train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
+    online_updates = result["state"]["updates"] - 5
+    assert online_updates > 0 and len(calls) == online_updates
+
+
 def _kill_when(cmd: list[str], run: Path, ready, what: str) -> str:
     """Start ``cmd``, SIGKILL it once ``ready(LATEST checkpoint name)``; the checkpoint it died after."""
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

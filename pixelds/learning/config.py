@@ -62,6 +62,9 @@ class AugmentSection:
     # Move every sampled transition by a fresh random transform at every update (state and next state
     # together), on top of any stored copies: each update sees new scenes at no memory cost.
     per_batch: bool = False
+    # The same, in online updates only: pretraining sees the stored copies as they are (as in the runs
+    # that validated house_building_4's behaviour cloning), the learner's own transitions get moved.
+    per_batch_online: bool = False
 
 
 @dataclass(frozen=True)

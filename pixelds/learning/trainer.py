@@ -168,12 +168,12 @@ class Trainer:
         )
 
     # ------------------------------------------------------------------ updates
-    def _update(self, net, target, opt, buf: ReplayBuffer, algo: Algorithm) -> dict:
+    def _update(self, net, target, opt, buf: ReplayBuffer, algo: Algorithm, online: bool = False) -> dict:
         cfg = self.cfg.algo
         frac = cfg.expert_fraction if cfg.expert_fraction is not None else algo.expert_fraction
         batch = buf.sample(batch_size_for(algo, self.cfg), expert_fraction=frac)
         aug = self.cfg.augment
-        if aug.per_batch:
+        if aug.per_batch or (online and aug.per_batch_online):
             batch, _ = augment_batch(batch, self.env_cfg.num_rotations, self._augment_rng, aug.max_shift)
         tb = TensorBatch.from_numpy(batch, self.device)
         loss, terms, errors = compute_loss(
@@ -420,7 +420,7 @@ class Trainer:
                         self._log_eval_and_checkpoint(row, net, target, opt, buf)
                 pending_updates += on.updates_per_step * len(active)
                 while pending_updates >= 1 and len(buf) > 0:
-                    self._loss_log.append(self._update(net, target, opt, buf, self.algo))
+                    self._loss_log.append(self._update(net, target, opt, buf, self.algo, online=True))
                     pending_updates -= 1
         finally:
             pool.close()
