@@ -1,21 +1,22 @@
-# Pure imitation on house_building_4: behaviour cloning of 50 expert episodes (45 train, 5 valid) with no online phase,
-# on the rotation-equivariant U-Net with 9 SE(2) copies of every demonstration episode. Shows what the
-# demonstrations alone give; recipes/finetune/house_building_4.yaml adds the online phase.
-# A stage head (network.stage_head, algo.stage_weight 1) regresses tau* from the invariant global context:
-# without it, behaviour cloning could not tell 'the cube pair is built, take the brick' (tau* 8) from the
-# first step (tau* 10) in new scenes and took a cube half the time.
+# Pure imitation on house_building_4: behaviour cloning of 50 expert episodes (45 train, 5 valid) with no online
+# phase. Shows what the demonstrations alone give; recipes/finetune/house_building_4.yaml adds the online phase.
+# What it takes (results/ablation/house_building_4.md): the rotation-equivariant U-Net with a stage head
+# (tau* regressed from the invariant global context, so it has to carry how far the house is), 49 SE(2)
+# copies of every demonstration episode (9 made 59%, 49 made 74% on seed 0), FiLM after the decoder's
+# leaky ReLUs and a 500-update learning-rate warm-up: without them seeds 1 and 2 went flat or diverged.
+# Measured: 56% / 75% (seeds 0 / 1, without the warm-up) and 70% (seed 2, with it), 100 test episodes each.
 #   pixelds sweep recipes/imitation/house_building_4.yaml threads=1 --parallel 2 --out results/imitation/house_building_4
 name: imitation-house_building_4
 task: house_building_4
 seed: 0
 seeds: [0, 1, 2]
 device: cpu
-network: {arch: equi_unet, stage_head: true}
+network: {arch: equi_unet, stage_head: true, film_after_relu: true, leaky_relu: 0.01}
 algo: {name: bc, lr: 1.0e-3, batch_size: 16, stage_weight: 1.0}
 datasets:
   - path: outputs/datasets/finetune_house_building_4
     generate: {episodes: 50, workers: 2}
     permanent: true
-augment: {copies: 9}
-pretrain: {updates: 2500}
+augment: {copies: 49}
+pretrain: {updates: 2500, warmup: 500}
 eval: {final_episodes: 100}
