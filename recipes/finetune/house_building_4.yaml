@@ -23,7 +23,7 @@ datasets:
 augment: {copies: 49, per_batch_online: true}
 pretrain: {updates: 2500, algo: bc, lr: 1.0e-3, warmup: 500}
 online:
-  episodes: 400
+  episodes: 500
   workers: 1
   updates_per_step: 0.5
   eps_start: 0.0          # DAgger: the learner's own actions; the expert only labels
