@@ -43,7 +43,13 @@ def test_every_shipped_recipe_resolves(path):
     if "imitation/" in str(path):  # demonstrations only: no online phase, no live expert
         cfg = runs[0].config
         assert cfg.online.episodes == 0 and cfg.algo.name == "bc" and cfg.pretrain.updates > 0
-        assert cfg.datasets[0].generate.episodes == 50 and cfg.augment.copies == 9
+        assert cfg.datasets[0].generate.episodes == 50 and cfg.augment.copies >= 9
+    if path.name == "house_building_4.yaml" and "imitation/" in str(path):
+        # What the demonstrations alone give: the finetune recipe's own pretraining, nothing else.
+        finetune = plan_runs(load_recipe(path.parents[1] / "finetune" / path.name), Path("/tmp/never"))
+        ft, cfg = finetune[0].config, runs[0].config
+        assert (cfg.network, cfg.datasets, cfg.augment.copies) == (ft.network, ft.datasets, ft.augment.copies)
+        assert (cfg.pretrain.updates, cfg.pretrain.warmup) == (ft.pretrain.updates, ft.pretrain.warmup)
 
 
 def _write(tmp_path, data) -> Path:
