@@ -8,7 +8,7 @@
 # least 1.8, which 45 scenes do not teach; every online episode brings a new scene with the expert's labels.
 # The held-out success of DAgger's arg-max moves by 20 points between evaluations (92, 92, 92, then 72%
 # on seed 2 with flat losses), so the run keeps the network that does best on 50 selection episodes.
-#   pixelds sweep recipes/finetune/house_building_4.yaml threads=1 --parallel 2 --out results/finetune/house_building_4
+#   pixelds sweep recipes/finetune/house_building_4.yaml threads=1 --parallel 2 --out results/finetune/house_building_4_49copies
 name: finetune-house_building_4
 task: house_building_4
 seed: 0
