@@ -118,6 +118,18 @@ def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
     assert len(infos) == 4 and all(json.loads(p.read_text())["n_episodes"] == 2 for p in infos)
     assert main(["sweep", str(recipe), "--out", str(out)]) == 0  # everything done: nothing rerun
     assert "4 already done" in capsys.readouterr().out
+    data = yaml.safe_load(recipe.read_text())
+    data["variants"].append({"name": "c"})  # a new arm leaves the finished runs theirs
+    recipe.write_text(yaml.safe_dump(data))
+    assert main(["sweep", str(recipe), "--out", str(out), "--variants", "a", "b"]) == 0
+    assert "4 already done" in capsys.readouterr().out
+    data["algo"]["lr"] = 3e-3  # a changed recipe: its old results must not pass for the new ones
+    recipe.write_text(yaml.safe_dump(data))
+    assert main(["sweep", str(recipe), "--out", str(out), "--variants", "a"]) == 1
+    err = capsys.readouterr().err
+    assert "holds a finished run of another config (and 1 more)" in err and err.count("\n") <= 1
+    data["algo"]["lr"] = 1e-3
+    recipe.write_text(yaml.safe_dump(data))
     png = tmp_path / "curves.png"
     assert main(["plot", str(out), "--out", str(png)]) == 0
     assert png.stat().st_size > 5000

@@ -11,6 +11,8 @@ import sys
 import time
 from pathlib import Path
 
+from pixelds.errors import PixeldsError
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("recipe")
@@ -67,6 +69,16 @@ def run(args: argparse.Namespace) -> int:
         runs = [r for r in runs if r.variant in args.variants]
     # Seed-major: every variant's seed 0 before any seed 1, so a sweep stopped early still compares them all.
     runs.sort(key=lambda r: r.seed)
+    # A finished folder made by another config (the recipe changed since) must not pass for this one's result.
+    from pixelds.learning.run_dir import RunDir
+
+    stale = [r for r in runs if _status(r.out) == "done" and not RunDir(r.out).belongs_to(r.config)]
+    if stale:
+        raise PixeldsError(
+            f"{stale[0].out} holds a finished run of another config"
+            + (f" (and {len(stale) - 1} more)" if len(stale) > 1 else "")
+            + "; choose another --out or move them away"
+        )
     todo = [r for r in runs if _status(r.out) != "done"]
     print(f"{len(runs)} runs ({len(runs) - len(todo)} already done) -> {out_root}")
     # Datasets shared by several runs are made once, here, rather than raced for by the runs.

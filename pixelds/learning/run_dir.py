@@ -36,8 +36,9 @@ import yaml
 from pixelds.errors import PixeldsError
 from pixelds.typed_config import ConfigError, from_dict, to_dict
 
-# How a run executes, not what it computes: a resume may change these (e.g. fewer threads on a busy box).
-EXECUTION_KEYS = ("threads",)
+# How a run executes, or the sweep around it, not what it computes: a resume may change these (fewer
+# threads on a busy box; a variant or seed added to the recipe since, its own overrides already applied).
+EXECUTION_KEYS = ("threads", "seeds", "variants")
 
 
 def _identity(config: dict) -> dict:
@@ -108,6 +109,14 @@ class RunDir:
     @property
     def checkpoints(self) -> Path:
         return self.root / "checkpoints"
+
+    def belongs_to(self, config) -> bool:
+        """Whether the stored config.yaml is ``config`` (threads aside); False when there is none."""
+        if not self.config_path.is_file():
+            return False
+        stored = _with_defaults(type(config), yaml.safe_load(self.config_path.read_text()))
+        resolved = yaml.safe_load(yaml.safe_dump(to_dict(config), sort_keys=False))
+        return _identity(stored) == _identity(resolved)
 
     def prepare(self, config, resume: bool) -> None:
         """Create the folder for ``config``, or check that it belongs to it when resuming."""
