@@ -46,8 +46,7 @@ def test_every_shipped_recipe_resolves(path):
         assert cfg.datasets[0].generate.episodes == 50 and cfg.augment.copies >= 9
     if path.name == "house_building_4.yaml" and "imitation/" in str(path):
         # What the demonstrations alone give: the finetune recipe's own pretraining, nothing else.
-        finetune = plan_runs(load_recipe(path.parents[1] / "finetune" / path.name), Path("/tmp/never"))
-        ft, cfg = finetune[0].config, runs[0].config
+        ft = plan_runs(load_recipe(path.parents[1] / "finetune" / path.name), Path("/tmp/never"))[0].config
         assert (cfg.network, cfg.datasets, cfg.augment.copies) == (ft.network, ft.datasets, ft.augment.copies)
         assert (cfg.pretrain.updates, cfg.pretrain.warmup) == (ft.pretrain.updates, ft.pretrain.warmup)
 

@@ -111,7 +111,7 @@ class RunDir:
         return self.root / "checkpoints"
 
     def belongs_to(self, config) -> bool:
-        """Whether the stored config.yaml is ``config`` (threads aside); False when there is none."""
+        """Whether the stored config.yaml is ``config``, ``EXECUTION_KEYS`` aside (False without one)."""
         if not self.config_path.is_file():
             return False
         stored = _with_defaults(type(config), yaml.safe_load(self.config_path.read_text()))
@@ -120,18 +120,16 @@ class RunDir:
 
     def prepare(self, config, resume: bool) -> None:
         """Create the folder for ``config``, or check that it belongs to it when resuming."""
-        resolved = yaml.safe_dump(to_dict(config), sort_keys=False)
         if self.config_path.is_file():
             if not resume:
                 raise PixeldsError(f"run folder {self.root} already exists; pass --resume or choose another")
-            stored = _with_defaults(type(config), yaml.safe_load(self.config_path.read_text()))
-            if _identity(stored) != _identity(yaml.safe_load(resolved)):
+            if not self.belongs_to(config):
                 raise PixeldsError(f"run folder {self.root} belongs to another config; choose another folder")
             return
         if self.root.exists() and any(q.name != ".lock" for q in self.root.iterdir()):
             raise PixeldsError(f"{self.root} is not empty and is not a pixelds run folder")
         self.root.mkdir(parents=True, exist_ok=True)
-        _write_atomic(self.config_path, resolved)
+        _write_atomic(self.config_path, yaml.safe_dump(to_dict(config), sort_keys=False))
 
     # ------------------------------------------------------------------ metrics
     def append_metrics(self, row: dict) -> None:

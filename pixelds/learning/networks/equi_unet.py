@@ -237,9 +237,9 @@ class EquiUNetPrimitive(PrimitiveQNet):
 class SceneContext(nn.Module):
     """Heightmap (n, H, W) -> (n, 8c) features invariant to quarter turns of the scene.
 
-    Four stride-2 3x3 convs (c, 2c, 4c, 4c channels; about 3% of the U-Net's cost per turn), global mean
-    and max pooling, averaged over the four turns of the input: any quarter turn of the scene permutes
-    those four, so the average does not change (to float error).
+    Four stride-2 3x3 convs (c, 2c, 4c, 4c channels; about 3.5% of the U-Net's FLOPs per turn at
+    c = 16), global mean and max pooling, averaged over the four turns of the input: any quarter turn
+    of the scene permutes those four, so the average does not change (to float error).
     """
 
     def __init__(self, channels: int) -> None:
