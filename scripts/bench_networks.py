@@ -80,6 +80,7 @@ def update_step(net: PixelQNetwork, batch: int, loss: str, device: torch.device,
     cfg = net.config
     expert = (actions[:, 2] * cfg.pixels + actions[:, 0]) * cfg.pixels + actions[:, 1]  # flat index in q_all
     opt = torch.optim.Adam(net.parameters(), lr=5e-6)  # thesis learning rate
+    params = [p for group in opt.param_groups for p in group["params"]]
 
     def step() -> None:
         net.train()
@@ -91,6 +92,7 @@ def update_step(net: PixelQNetwork, batch: int, loss: str, device: torch.device,
                 value = F.smooth_l1_loss(net.q_at(depth, in_hand, holding, actions).float(), targets)
         opt.zero_grad(set_to_none=True)
         value.backward()
+        torch.nn.utils.clip_grad_norm_(params, 10.0)  # as the trainer does (algo.grad_clip)
         opt.step()
 
     return step

@@ -182,7 +182,10 @@ class Trainer:
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if cfg.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+            # The optimizer's own list: net.parameters() walks the module tree through a memo set, and
+            # e2cnn's basis-expansion modules hash alike and compare by value, which costs 0.14 s a call.
+            params = [p for group in opt.param_groups for p in group["params"]]
+            torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip)
         opt.step()
         buf.update_priorities(batch.index, errors.cpu().numpy())
         self.state.updates += 1
