@@ -363,3 +363,28 @@ def test_pretraining_warms_the_learning_rate_up_from_the_update_counter(dataset,
     assert seen == pytest.approx([5e-4, 1e-3, 1.5e-3, 2e-3, 2e-3, 2e-3])
     with pytest.raises(ConfigError, match="pretrain.warmup"):
         from_dict(TrainConfig, _cfg(dataset, **{"pretrain.warmup": -1}))
+
+
+def test_online_learning_rate_anneals_to_lr_end_over_the_online_episodes(dataset, tmp_path, monkeypatch):
+    from pixelds.typed_config import ConfigError
+
+    seen = []
+    real = Trainer._update
+
+    def update(self, net, target, opt, buf, algo, online=False):
+        if online:
+            seen.append((self.state.episode, opt.param_groups[0]["lr"]))
+        return real(self, net, target, opt, buf, algo, online=online)
+
+    monkeypatch.setattr(Trainer, "_update", update)
+    cfg = _cfg(dataset, **{"pretrain.updates": 2, "pretrain.lr": 5e-3, "algo.name": "dagger",
+                           "online.episodes": 4, "online.updates_per_step": 1.0, "online.lr_end": 0.0,
+                           "eval.final_episodes": 0})  # fmt: skip
+    train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
+    lrs = [lr for _, lr in seen]
+    assert lrs == sorted(lrs, reverse=True)  # never back up
+    for episode, lr in seen:  # episode = online episodes finished before the update
+        assert lr == pytest.approx(1e-3 * (1 - episode / 4))
+    assert {e for e, _ in seen} >= {0, 1, 2, 3}
+    with pytest.raises(ConfigError, match="online.lr_end"):
+        from_dict(TrainConfig, _cfg(dataset, **{"online.lr_end": -1e-4}))

@@ -98,6 +98,9 @@ class OnlineSection:
     eps_episodes: int = 10_000
     noise_c: float = 0.1  # Gaussian exploration noise N(0, (c * eps)^2) on the Q map
     seed_start: int = ONLINE_SEED_START  # first training-episode seed (past any dataset's seeds)
+    # Learning rate annealed linearly from algo.lr at online episode 0 to this at the last (None: held at
+    # algo.lr). Late online updates at the full rate can move a good network's arg-max by 20 points.
+    lr_end: float | None = None
 
 
 @dataclass(frozen=True)
@@ -181,6 +184,8 @@ class TrainConfig:
             raise ConfigError("pretrain.warmup: must be >= 0 (0: no warm-up)")
         if self.augment.copies < 0 or self.augment.max_shift < 0:
             raise ConfigError("augment: copies and max_shift must be >= 0")
+        if self.online.lr_end is not None and self.online.lr_end < 0:
+            raise ConfigError("online.lr_end: must be >= 0 (or null to hold algo.lr)")
         if self.online.exploration not in ("auto", "noise", "guided", "none"):
             raise ConfigError("online.exploration: must be auto, noise, guided or none")
         if self.device not in ("cpu", "cuda", "auto") and not self.device.startswith("cuda:"):

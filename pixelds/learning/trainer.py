@@ -422,6 +422,10 @@ class Trainer:
                         )
                         self._log_eval_and_checkpoint(row, net, target, opt, buf)
                 pending_updates += on.updates_per_step * len(active)
+                if on.lr_end is not None:  # from the episode counter, so a resumed run continues the ramp
+                    lr = linear_schedule(self.state.episode, cfg.algo.lr, on.lr_end, on.episodes)
+                    for g in opt.param_groups:
+                        g["lr"] = lr
                 while pending_updates >= 1 and len(buf) > 0:
                     self._loss_log.append(self._update(net, target, opt, buf, self.algo, online=True))
                     pending_updates -= 1
