@@ -10,7 +10,8 @@
 # copies49_leaky_warm also warms the learning rate up over 500 updates (seed 2 then diverged instead);
 # copies49_ctx adds a quarter-turn-invariant plain CNN over the heightmap to the global context
 # (network.context_cnn): with the bottleneck's 32 numbers alone, the stage head said 9.4 at tau* 10;
-# copies49_stage10 weighs the stage head's tau* regression 10x instead.
+# copies49_stage10 weighs the stage head's tau* regression 10x instead; copies49_leaky_warm_fresh is
+# copies49_leaky_warm with a fresh transform of every sampled transition at every update.
 #   pixelds sweep recipes/ablation/house_building_4.yaml threads=1 --seeds 1 --variants copies49 --out results/ablation/house_building_4
 name: ablation-house_building_4
 task: house_building_4
@@ -35,3 +36,4 @@ variants:
   - {name: copies49_leaky_warm, overrides: [augment.copies=49, network.film_after_relu=true, network.leaky_relu=0.01, pretrain.warmup=500]}
   - {name: copies49_stage10, overrides: [augment.copies=49, network.film_after_relu=true, network.leaky_relu=0.01, pretrain.warmup=500, algo.stage_weight=10.0]}
   - {name: copies49_ctx, overrides: [augment.copies=49, network.film_after_relu=true, network.leaky_relu=0.01, pretrain.warmup=500, network.context_cnn=16]}
+  - {name: copies49_leaky_warm_fresh, overrides: [augment.copies=49, network.film_after_relu=true, network.leaky_relu=0.01, pretrain.warmup=500, augment.per_batch=true]}
