@@ -344,7 +344,7 @@ def test_init_starts_from_another_runs_network_and_augmentation_fills_the_buffer
 
 
 def test_pretraining_warms_the_learning_rate_up_from_the_update_counter(dataset, tmp_path, monkeypatch):
-    from pixelds.learning.trainer import warmup_factor
+    from pixelds.learning.schedules import warmup_factor
     from pixelds.typed_config import ConfigError
 
     assert [warmup_factor(k, 4) for k in range(6)] == [0.25, 0.5, 0.75, 1.0, 1.0, 1.0]

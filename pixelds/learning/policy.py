@@ -8,14 +8,6 @@ import torch
 from pixelds.learning.networks import argmax_actions
 
 
-def linear_schedule(episode: int, start: float, end: float, episodes: int) -> float:
-    """eps annealed linearly from ``start`` to ``end`` over ``episodes`` episodes, then held."""
-    if episodes <= 0:
-        return end
-    frac = min(max(episode / episodes, 0.0), 1.0)
-    return start + (end - start) * frac
-
-
 def states_to_tensors(
     obs: list[dict], device: torch.device
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -33,9 +33,10 @@ from pixelds.learning.collector import EnvPool
 from pixelds.learning.config import TrainConfig
 from pixelds.learning.evaluate import expert_policy, greedy_policy, run_episodes
 from pixelds.learning.networks import build_network, load_weights, save_network
-from pixelds.learning.policy import linear_schedule, select_actions
+from pixelds.learning.policy import select_actions
 from pixelds.learning.prefill import load_dataset_episodes, prefill, resolve_dataset
 from pixelds.learning.run_dir import RunDir, find_network
+from pixelds.learning.schedules import linear_schedule, online_lr, pretrain_lr, set_lr
 
 
 @dataclass
@@ -322,15 +323,13 @@ class Trainer:
             return
         if len(buf) == 0:
             raise PixeldsError("pretrain.updates > 0 but the buffer is empty: list datasets to pre-fill from")
-        base_lr = cfg.pretrain.lr if cfg.pretrain.lr is not None else cfg.algo.lr
         bar = tqdm(
             total=total, initial=self.state.pretrain_updates, desc="pretrain", disable=not self.progress
         )
         log_every = max(1, min(100, total // 20))
         net.train()
         while self.state.pretrain_updates < total:
-            for g in opt.param_groups:  # from the counter, so a resumed run continues the same ramp
-                g["lr"] = base_lr * warmup_factor(self.state.pretrain_updates, cfg.pretrain.warmup)
+            set_lr(opt, pretrain_lr(cfg, self.state.pretrain_updates))
             self._loss_log.append(self._update(net, target, opt, buf, self.pre_algo))
             self.state.pretrain_updates += 1
             bar.update(1)
@@ -351,8 +350,7 @@ class Trainer:
             if every > 0 and self.state.pretrain_updates % every == 0 and self.state.pretrain_updates < total:
                 self._checkpoint(net, target, opt, buf)  # the one at the end follows in train()
         bar.close()
-        for g in opt.param_groups:
-            g["lr"] = cfg.algo.lr
+        set_lr(opt, online_lr(cfg, self.state.episode))
 
     def _online(self, net, target, opt, buf) -> None:
         from tqdm import tqdm
@@ -422,10 +420,7 @@ class Trainer:
                         )
                         self._log_eval_and_checkpoint(row, net, target, opt, buf)
                 pending_updates += on.updates_per_step * len(active)
-                if on.lr_end is not None:  # from the episode counter, so a resumed run continues the ramp
-                    lr = linear_schedule(self.state.episode, cfg.algo.lr, on.lr_end, on.episodes)
-                    for g in opt.param_groups:
-                        g["lr"] = lr
+                set_lr(opt, online_lr(cfg, self.state.episode))
                 while pending_updates >= 1 and len(buf) > 0:
                     self._loss_log.append(self._update(net, target, opt, buf, self.algo, online=True))
                     pending_updates -= 1
@@ -591,11 +586,6 @@ def prepare_datasets(cfg: TrainConfig, progress: bool = True) -> list[str]:
             )
         out.append(ds.path)
     return out
-
-
-def warmup_factor(done: int, warmup: int) -> float:
-    """Share of the learning rate for the update after ``done`` updates: (done + 1) / warmup, then 1."""
-    return 1.0 if warmup <= 0 else min(1.0, (done + 1) / warmup)
 
 
 def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict:
