@@ -1,6 +1,7 @@
 """Plot learning curves of runs (success vs online episodes, mean and standard error over seeds, the
 expert's level dashed) and print a table of final held-out success with 95% confidence intervals.
-Run folders are grouped by their recipe name, so the seeds of one arm average together."""
+Run folders are grouped by their recipe name, so the seeds of one arm average together. Runs without
+an online phase (pure imitation) are drawn as training loss against updates."""
 
 from __future__ import annotations
 
@@ -13,14 +14,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "runs", nargs="+", metavar="RUN_DIR", help="run folders, or folders holding them (a sweep)"
     )
     p.add_argument("--out", default="curves.png", help="PNG to write; the table goes next to it as .md")
-    p.add_argument("--metric", choices=["eval", "train"], default="eval",
-                   help="held-out evaluations (default) or training success in a moving window")  # fmt: skip
+    p.add_argument("--metric", choices=["eval", "train", "loss"], default=None,
+                   help="held-out evaluations (the default), training success in a moving window, or the "
+                        "training loss against updates (default for runs with no online phase)")  # fmt: skip
     p.add_argument("--window", type=int, default=100, help="moving window for --metric train (default: 100)")
     p.add_argument("--title", default="")
 
 
 def run(args: argparse.Namespace) -> int:
     from pixelds.learning.plotting import (
+        default_metric,
         find_runs,
         format_table,
         group_runs,
@@ -30,7 +33,10 @@ def run(args: argparse.Namespace) -> int:
     )
 
     groups = group_runs([load_run(p) for p in find_runs(args.runs)])
-    out = plot_curves(groups, Path(args.out), metric=args.metric, window=args.window, title=args.title)
+    metric = args.metric or default_metric(groups)
+    if metric != (args.metric or "eval"):
+        print("no held-out evaluations during training in these runs: drawing the training loss")
+    out = plot_curves(groups, Path(args.out), metric=metric, window=args.window, title=args.title)
     table = format_table(results_table(groups))
     Path(out).with_suffix(".md").write_text(table + "\n")
     print(table)

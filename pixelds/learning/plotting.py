@@ -3,8 +3,9 @@
 Runs are grouped by their config ``name`` (a sweep names them ``recipe-variant``), so seeds of one
 arm average together. Curves show success against episodes: the training success in a moving window,
 or the held-out evaluations (``--metric eval``), as the mean over seeds with a band of one standard
-error; the expert's held-out level is a dashed line. The table gives each arm's final held-out success
-with a 95% Wilson interval over all its evaluation episodes.
+error; the expert's held-out level is a dashed line. Runs without an online phase (pure imitation) have
+no such curve; ``--metric loss`` draws their training loss against updates instead. The table gives each
+arm's final held-out success with a 95% Wilson interval over all its evaluation episodes.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ class RunResult:
     eval_points: list[tuple[int, float]] = field(default_factory=list)
     pretrain_eval: float | None = None
     final: dict | None = None  # eval_info.json
+    loss_updates: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    loss: np.ndarray = field(default_factory=lambda: np.zeros(0))  # training loss logged at those updates
 
 
 def find_runs(paths: list[str | Path]) -> list[Path]:
@@ -51,7 +54,43 @@ def load_run(root: Path) -> RunResult:
     succ = np.array([float(r["train_success"] or 0) for r in online])
     evals = [(int(r["episode"]), float(r["eval_success"])) for r in rows if r.get("eval_success")]
     final = json.loads((root / "eval_info.json").read_text()) if (root / "eval_info.json").is_file() else None
-    return RunResult(root, cfg.get("name", root.name), int(cfg.get("seed", 0)), eps, succ, evals, None, final)
+    logged = [r for r in rows if r.get("loss")]
+    return RunResult(
+        root, cfg.get("name", root.name), int(cfg.get("seed", 0)), eps, succ, evals, None, final,
+        loss_updates=np.array([int(r["updates"]) for r in logged], dtype=np.int64),
+        loss=np.array([float(r["loss"]) for r in logged]),
+    )  # fmt: skip
+
+
+METRICS = ("eval", "train", "loss")
+
+
+def curve(runs: list[RunResult], metric: str, window: int = 100) -> tuple[np.ndarray, np.ndarray] | None:
+    """One arm's curve: x values and a (seeds, x) array of y values (NaN where a seed has none), or None.
+
+    eval: held-out success at each evaluation point; train: training success in a moving window over
+    online episodes, up to the shortest seed; loss: training loss against updates, each seed
+    interpolated onto the first seed's logged updates, up to the shortest seed.
+    """
+    if metric == "eval":
+        xs = sorted({e for r in runs for e, _ in r.eval_points})
+        if not xs:
+            return None
+        ys = [[dict(r.eval_points).get(x, np.nan) for x in xs] for r in runs]
+        return np.array(xs), np.array(ys, dtype=float)
+    if metric == "train":
+        horizon = min(int(r.episodes.max(initial=0)) for r in runs)
+        if horizon == 0:
+            return None
+        ys = np.array([moving_average(r.train_success, window)[:horizon] for r in runs])
+        return np.arange(1, horizon + 1), ys
+    if metric == "loss":
+        if any(len(r.loss) == 0 for r in runs):
+            return None
+        horizon = min(int(r.loss_updates[-1]) for r in runs)
+        xs = runs[0].loss_updates[runs[0].loss_updates <= horizon]
+        return xs, np.array([np.interp(xs, r.loss_updates, r.loss) for r in runs])
+    raise ValueError(f"unknown metric {metric!r}; one of {', '.join(METRICS)}")
 
 
 def moving_average(x: np.ndarray, window: int) -> np.ndarray:
@@ -126,6 +165,11 @@ def format_table(table: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def default_metric(groups: dict[str, list[RunResult]]) -> str:
+    """``eval`` where any arm has held-out evaluation points, else ``loss`` (pure imitation runs)."""
+    return "eval" if any(curve(runs, "eval") is not None for runs in groups.values()) else "loss"
+
+
 def plot_curves(
     groups: dict[str, list[RunResult]], out: Path, metric: str = "eval", window: int = 100, title: str = ""
 ) -> Path:
@@ -136,18 +180,13 @@ def plot_curves(
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
     expert_levels = []
+    drawn = 0
     for name, runs in groups.items():
-        if metric == "eval":
-            xs = sorted({e for r in runs for e, _ in r.eval_points})
-            if not xs:
-                continue
-            ys = np.array([[dict(r.eval_points).get(x, np.nan) for x in xs] for r in runs], dtype=float)
-        else:
-            horizon = min(int(r.episodes.max(initial=0)) for r in runs)
-            if horizon == 0:
-                continue
-            xs = list(range(1, horizon + 1))
-            ys = np.array([moving_average(r.train_success, window)[:horizon] for r in runs])
+        c = curve(runs, metric, window)
+        if c is None:
+            continue
+        xs, ys = c
+        drawn += 1
         mean = np.nanmean(ys, axis=0)
         n = np.sum(~np.isnan(ys), axis=0)
         se = (
@@ -165,13 +204,23 @@ def plot_curves(
         ax.fill_between(xs, mean - se, mean + se, color=line.get_color(), alpha=0.2, lw=0)
         expert_levels += [r.final["expert"]["pc_success"] / 100 for r in runs
                           if r.final and isinstance(r.final.get("expert"), dict)]  # fmt: skip
-    if expert_levels:
-        ax.axhline(float(np.mean(expert_levels)), color="k", ls="--", lw=1, label="expert")
-    ax.set_xlabel("online episodes")
-    ax.set_ylabel("held-out success" if metric == "eval" else f"training success ({window}-episode window)")
-    ax.set_ylim(-0.02, 1.02)
+    if not drawn:
+        plt.close(fig)
+        hint = " (pure imitation has no online phase: try --metric loss)" if metric != "loss" else ""
+        raise ValueError(f"nothing to draw for --metric {metric} in these runs{hint}")
+    if metric == "loss":
+        ax.set_xlabel("updates")
+        ax.set_ylabel("training loss")
+        ax.set_yscale("log")
+    else:
+        if expert_levels:
+            ax.axhline(float(np.mean(expert_levels)), color="k", ls="--", lw=1, label="expert")
+        ax.set_xlabel("online episodes")
+        train_label = f"training success ({window}-episode window)"
+        ax.set_ylabel("held-out success" if metric == "eval" else train_label)
+        ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper right" if metric == "loss" else "lower right")
     if title:
         ax.set_title(title)
     fig.tight_layout()

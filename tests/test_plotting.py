@@ -1,0 +1,71 @@
+"""pixelds plot on hand-written run folders: which curve each kind of run gets, and what the table says."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from pixelds.cli.main import main
+from pixelds.learning.plotting import curve, default_metric, group_runs, load_run
+
+COLUMNS = ["phase", "episode", "env_steps", "updates", "train_success", "loss", "eval_success", "wall_s"]
+
+
+def _run(root, name, seed, rows, successes):
+    root.mkdir(parents=True)
+    (root / "config.yaml").write_text(yaml.safe_dump({"name": name, "seed": seed}))
+    with (root / "metrics.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, COLUMNS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in COLUMNS})
+    episodes = [{"success": bool(s)} for s in successes]
+    info = {"n_episodes": len(episodes), "pc_success": 100 * float(np.mean(successes)), "episodes": episodes}
+    (root / "eval_info.json").write_text(json.dumps(info))
+    return root
+
+
+def _imitation(tmp_path, seed, losses, updates, successes):
+    rows = [{"phase": "pretrain", "episode": 0, "updates": u, "loss": v}
+            for u, v in zip(updates, losses, strict=True)]  # fmt: skip
+    return _run(tmp_path / f"bc/seed-{seed}", "imitation-x", seed, rows, successes)
+
+
+def test_pure_imitation_runs_plot_their_loss_and_eval_refuses_them(tmp_path, capsys):
+    _imitation(tmp_path, 0, [4.0, 2.0, 1.0], [10, 20, 30], [1, 1, 0, 1])
+    _imitation(tmp_path, 1, [8.0, 4.0, 2.0, 1.5], [10, 20, 30, 40], [1, 0, 0, 1])
+    groups = group_runs([load_run(p) for p in sorted(tmp_path.glob("bc/seed-*"))])
+    assert default_metric(groups) == "loss" and curve(groups["imitation-x"], "eval") is None
+    xs, ys = curve(groups["imitation-x"], "loss")
+    assert xs.tolist() == [10, 20, 30]  # up to the shorter seed
+    assert ys.tolist() == [[4.0, 2.0, 1.0], [8.0, 4.0, 2.0]]
+
+    png = tmp_path / "bc.png"
+    assert main(["plot", str(tmp_path / "bc"), "--out", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "drawing the training loss" in out and png.stat().st_size > 5000
+    assert "| imitation-x | 2 | 0 | 62.5% (8 episodes) |" in png.with_suffix(".md").read_text()
+
+    assert main(["plot", str(tmp_path / "bc"), "--metric", "eval", "--out", str(tmp_path / "e.png")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "nothing to draw for --metric eval" in err and "--metric loss" in err and "\n" not in err
+    assert not (tmp_path / "e.png").exists()
+
+
+def test_online_runs_keep_the_held_out_curve(tmp_path):
+    rows = [{"phase": "pretrain", "episode": 0, "updates": 5, "loss": 3.0, "eval_success": 0.25}]
+    rows += [{"phase": "online", "episode": e, "updates": 5 + e, "train_success": e % 2, "loss": 1.0}
+             for e in range(1, 5)]  # fmt: skip
+    rows += [{"phase": "online", "episode": 4, "updates": 9, "eval_success": 0.75}]
+    groups = group_runs([load_run(_run(tmp_path / "ft/seed-0", "ft", 0, rows, [1, 1]))])
+    assert default_metric(groups) == "eval"
+    xs, ys = curve(groups["ft"], "eval")
+    assert xs.tolist() == [0, 4] and ys.tolist() == [[0.25, 0.75]]
+    xs, ys = curve(groups["ft"], "train", window=2)
+    assert xs.tolist() == [1, 2, 3, 4] and ys.tolist() == [[1.0, 0.5, 0.5, 0.5]]
+    with pytest.raises(ValueError, match="unknown metric"):
+        curve(groups["ft"], "reward")
