@@ -45,9 +45,11 @@ def test_every_shipped_recipe_resolves(path):
         assert cfg.online.episodes == 0 and cfg.algo.name == "bc" and cfg.pretrain.updates > 0
         assert cfg.datasets[0].generate.episodes == 50 and cfg.augment.copies >= 9
     if path.name == "house_building_4.yaml" and "imitation/" in str(path):
-        # What the demonstrations alone give: the finetune recipe's own pretraining, nothing else.
+        # What the demonstrations alone give: the finetune recipe's pretraining, plus fresh transforms of
+        # every batch from the first update (the finetune recipe adds them in its online phase only).
         ft = plan_runs(load_recipe(path.parents[1] / "finetune" / path.name), Path("/tmp/never"))[0].config
         assert (cfg.network, cfg.datasets, cfg.augment.copies) == (ft.network, ft.datasets, ft.augment.copies)
+        assert cfg.augment.per_batch and ft.augment.per_batch_online and not ft.augment.per_batch
         assert (cfg.pretrain.updates, cfg.pretrain.warmup) == (ft.pretrain.updates, ft.pretrain.warmup)
 
 
