@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
 
     groups = group_runs([load_run(p) for p in find_runs(args.runs)])
     metric = args.metric or default_metric(groups)
-    if metric != (args.metric or "eval"):
+    if args.metric is None and metric == "loss":
         print("no held-out evaluations during training in these runs: drawing the training loss")
     out = plot_curves(groups, Path(args.out), metric=metric, window=args.window, title=args.title)
     table = format_table(results_table(groups))
