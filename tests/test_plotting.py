@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from pixelds.cli.main import main
-from pixelds.learning.plotting import curve, default_metric, group_runs, load_run
+from pixelds.learning.plotting import curve, default_metric, group_runs, legend_labels, load_run
 
 COLUMNS = ["phase", "episode", "env_steps", "updates", "train_success", "loss", "eval_success", "wall_s"]
 
@@ -69,3 +69,15 @@ def test_online_runs_keep_the_held_out_curve(tmp_path):
     assert xs.tolist() == [1, 2, 3, 4] and ys.tolist() == [[1.0, 0.5, 0.5, 0.5]]
     with pytest.raises(ValueError, match="unknown metric"):
         curve(groups["ft"], "reward")
+
+
+def test_legend_drops_the_recipe_prefix_all_arms_share():
+    arms = ["thesis_cpu-4.3-block_stacking-dqn", "thesis_cpu-4.3-block_stacking-dqn_qstar",
+            "thesis_cpu-4.3-block_stacking-adet_qstar"]  # fmt: skip
+    assert list(legend_labels(arms).values()) == ["dqn", "dqn_qstar", "adet_qstar"]
+    # The shared prefix is cut at a '-', never inside a word ("dqn" and "dqn_qstar" share "dqn").
+    assert legend_labels(["a-dqn", "a-dqn_qstar"]) == {"a-dqn": "dqn", "a-dqn_qstar": "dqn_qstar"}
+    assert legend_labels(["dqn", "dqn_qstar"]) == {"dqn": "dqn", "dqn_qstar": "dqn_qstar"}
+    # One arm, or an arm that is the prefix itself, keeps its full name.
+    assert legend_labels(["t-x"]) == {"t-x": "t-x"}
+    assert legend_labels(["t-", "t-x"]) == {"t-": "t-", "t-x": "t-x"}

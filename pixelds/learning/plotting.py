@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -170,6 +171,18 @@ def default_metric(groups: dict[str, list[RunResult]]) -> str:
     return "eval" if any(curve(runs, "eval") is not None for runs in groups.values()) else "loss"
 
 
+def legend_labels(names: list[str]) -> dict[str, str]:
+    """Arm names without the ``recipe-`` prefix they all share (a sweep's ``thesis_cpu-4.3-task-dqn``
+    becomes ``dqn``), so a seven-arm legend stays readable; the full names stay in the table."""
+    if len(names) < 2:
+        return {n: n for n in names}
+    prefix = os.path.commonprefix(names)
+    prefix = prefix[: prefix.rfind("-") + 1]  # cut at a name boundary, never inside a word
+    if not prefix or any(n == prefix for n in names):
+        return {n: n for n in names}
+    return {n: n[len(prefix) :] for n in names}
+
+
 def plot_curves(
     groups: dict[str, list[RunResult]], out: Path, metric: str = "eval", window: int = 100, title: str = ""
 ) -> Path:
@@ -179,6 +192,7 @@ def plot_curves(
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
+    labels = legend_labels(list(groups))
     expert_levels = []
     drawn = 0
     for name, runs in groups.items():
@@ -197,7 +211,7 @@ def plot_curves(
         line = ax.plot(
             xs,
             mean,
-            label=f"{name} ({len(runs)} seed{'s' if len(runs) > 1 else ''})",
+            label=f"{labels[name]} ({len(runs)} seed{'s' if len(runs) > 1 else ''})",
             marker="o" if metric == "eval" else None,
             ms=3,
         )[0]
@@ -220,11 +234,15 @@ def plot_curves(
         ax.set_ylabel("held-out success" if metric == "eval" else train_label)
         ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right" if metric == "loss" else "lower right")
+    if drawn > 4:  # many arms (thesis Fig. 4.2 has seven): beside the axes, where no curve runs
+        fig.set_size_inches(8.6, 4.2)  # the axes keep their width
+        ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    else:
+        ax.legend(fontsize=8, loc="upper right" if metric == "loss" else "lower right")
     if title:
         ax.set_title(title)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    fig.savefig(out, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return out
