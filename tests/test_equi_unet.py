@@ -312,3 +312,20 @@ def test_stage_options_are_checked():
         from_dict(TrainConfig, base)
     base["network"]["stage_head"] = True
     assert from_dict(TrainConfig, base).algo.stage_weight == 1.0
+
+
+def test_head_scale_shrinks_the_initial_q_map_and_nothing_else():
+    depth, in_hand = scene(2, 32, seed=3)
+    hold = torch.tensor([0, 1])
+    maps = {}
+    for scale in (1.0, 0.1):
+        torch.manual_seed(1)
+        model = build_network(NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, head_scale=scale))
+        with torch.no_grad():
+            maps[scale] = model.q_all(depth, in_hand, hold)
+    # Same draws, the head's filters (and bias) scaled: the map is scaled, its arg-max kept.
+    assert torch.allclose(maps[0.1], 0.1 * maps[1.0], atol=1e-6) and maps[1.0].std() > 1e-3
+    with pytest.raises(ValueError, match="head_scale: only for equi_unet"):
+        NetworkConfig(arch="unet", head_scale=0.1)
+    with pytest.raises(ValueError, match="head_scale: must be > 0"):
+        NetworkConfig(arch="equi_unet", head_scale=0.0)

@@ -66,6 +66,10 @@ class NetworkConfig:
     # size), and on house_building_4 they could not tell 'the cube pair stands' (tau* 8) from the first
     # step (tau* 10) even on training scenes: the stage head said 9.4 for both.
     context_cnn: int = 0
+    # equi_unet: factor on the Q head's initial filters. With He init through the U-Net's 15 layers the
+    # initial Q map's scale depends on the seed (block_stacking: std 0.19, 0.82 and 0.21 for seeds 0-2,
+    # far outside the [0, 1] of the value targets); a small factor starts every seed near Q = 0.
+    head_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHITECTURES:
@@ -100,6 +104,10 @@ class NetworkConfig:
             raise ValueError(f"leaky_relu: only for equi_unet, not {self.arch!r}")
         if self.film_after_relu and self.arch != "equi_unet":
             raise ValueError(f"film_after_relu: only for equi_unet, not {self.arch!r}")
+        if not self.head_scale > 0:
+            raise ValueError(f"head_scale: must be > 0, got {self.head_scale}")
+        if self.head_scale != 1.0 and self.arch != "equi_unet":
+            raise ValueError(f"head_scale: only for equi_unet, not {self.arch!r}")
         if self.context_cnn < 0:
             raise ValueError(f"context_cnn: must be >= 0, got {self.context_cnn}")
         if self.context_cnn and self.arch != "equi_unet":

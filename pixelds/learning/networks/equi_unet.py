@@ -181,6 +181,10 @@ class EquiUNetPrimitive(PrimitiveQNet):
         self.head = SteerableConv(regular(fields[0]), enn.FieldType(gspace, head_type), 3)
         with torch.no_grad():
             self.cond[-1].weight.mul_(0.1)  # near-identity FiLM at the start, as in ``unet``
+            if config.head_scale != 1.0:
+                self.head.conv.weights.mul_(config.head_scale)
+                if self.head.conv.bias is not None:
+                    self.head.conv.bias.mul_(config.head_scale)
 
     def _act(self, x: torch.Tensor) -> torch.Tensor:
         # Pointwise, so equivariant on regular fields; a leak keeps a unit that went negative trainable.
