@@ -68,7 +68,9 @@ class NetworkConfig:
     context_cnn: int = 0
     # equi_unet: factor on the Q head's initial filters. With He init through the U-Net's 15 layers the
     # initial Q map's scale depends on the seed (block_stacking: std 0.19, 0.82 and 0.21 for seeds 0-2,
-    # far outside the [0, 1] of the value targets); a small factor starts every seed near Q = 0.
+    # far outside the [0, 1] of the value targets); a small factor starts every seed near Q = 0. It did not
+    # rescue seed 1 of thesis_cpu ADET+Q* (0% with 0.1; results/ablation/thesis_cpu_seed1.md): there the
+    # scale is not what failed it (seed 0's initial weights there: 9%, after 49-57% early on).
     head_scale: float = 1.0
 
     def __post_init__(self) -> None:
