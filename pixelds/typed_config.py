@@ -2,7 +2,9 @@
 
 ``from_dict(Cls, data)`` walks the dataclass's type hints (nested dataclasses, ``X | None``,
 ``list[X]``, ``dict``, ``int``/``float``/``bool``/``str``) and raises :class:`ConfigError` naming the
-full key path (``online.episodes: expected int, got 'many'``). ``apply_overrides`` applies dotted
+full key path (``online.episodes: expected int, got 'many'``). A dataclass that picks its own class
+from the data (the network configs, by ``arch``) provides ``from_section(data, path)`` and
+``to_section()``, which are used instead. ``apply_overrides`` applies dotted
 ``key.path=value`` strings (values parsed as YAML) to a plain dict before it is typed.
 """
 
@@ -47,6 +49,8 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
     if dataclasses.is_dataclass(tp):
         if dataclasses.is_dataclass(value) and isinstance(value, tp):
             return value
+        if hasattr(tp, "from_section"):
+            return tp.from_section(value, path)
         return from_dict(tp, value, path)
     if origin is list:
         if not isinstance(value, list):
@@ -106,6 +110,8 @@ def from_dict(cls: type, data: Any, path: str = "") -> Any:
 
 def to_dict(obj: Any) -> Any:
     """Plain-data form of a (nested) config dataclass, for YAML/JSON."""
+    if hasattr(obj, "to_section"):
+        return obj.to_section()
     if dataclasses.is_dataclass(obj):
         return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, list | tuple):

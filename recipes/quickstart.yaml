@@ -1,6 +1,6 @@
-# The README's main job: a small expert dataset, the fast U-Net, a short pretraining on the dataset,
-# a short online fine-tune with the live expert, and 100 held-out evaluation episodes.
-# About 5 minutes on a 2-core laptop CPU (dataset generation included).
+# The README's main job: 50 expert episodes of block_stacking as a LeRobot dataset, the fast U-Net pretrained
+# offline (ADET+Q*), fine-tuned online for 50 episodes with the live expert, evaluated on 100 held-out episodes.
+#   bash scripts/quickstart.sh            (or: pixelds train recipes/quickstart.yaml --out runs/quickstart)
 name: quickstart
 task: block_stacking
 seed: 0

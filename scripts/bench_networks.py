@@ -39,7 +39,14 @@ from collections.abc import Callable
 import torch
 import torch.nn.functional as F
 
-from pixelds.learning.networks import ARCHITECTURES, NetworkConfig, autocast, build_network, compile_network
+from pixelds.learning.networks import (
+    ARCHITECTURES,
+    NetworkConfig,
+    autocast,
+    build_network,
+    compile_network,
+    network_config,
+)
 from pixelds.learning.networks.base import PixelQNetwork
 
 Step = Callable[[], None]
@@ -213,7 +220,7 @@ def main() -> None:
     rows = []
     for arch in args.archs:
         load.start()
-        cfg = NetworkConfig(arch=arch, pixels=args.pixels, num_rotations=args.rotations)
+        cfg = network_config(arch=arch, pixels=args.pixels, num_rotations=args.rotations)
         net = build(cfg, device, args)
         steps = {"greedy": greedy_step(net, device, args.amp)}
         for b in args.batch_sizes:
@@ -237,7 +244,7 @@ def main() -> None:
         arch, batch = "fcn_dynamic_pyramid", args.batch_sizes[0]
         print(f"\nrotation batching, {arch}: all R rotations as one batch vs a Python loop over rotations")
         nets = {
-            mode: build(NetworkConfig(arch=arch, pixels=args.pixels, num_rotations=args.rotations,
+            mode: build(network_config(arch=arch, pixels=args.pixels, num_rotations=args.rotations,
                                       rotation_mode=mode), device, args)
             for mode in ("batched", "loop")
         }  # fmt: skip

@@ -14,7 +14,7 @@ import time
 
 import torch
 
-from pixelds.learning.networks import NetworkConfig, build_network
+from pixelds.learning.networks import build_network, network_config
 from pixelds.learning.networks.equi_unet import SteerableConv
 
 
@@ -24,7 +24,7 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    net = build_network(NetworkConfig(arch="equi_unet"))
+    net = build_network(network_config(arch="equi_unet"))
     depth, in_hand, holding = (
         torch.rand(1, 90, 90) * 0.05,
         torch.zeros(1, 24, 24),

@@ -73,7 +73,7 @@ def test_bad_seeds_raise(env, seed):
 def test_unknown_task_and_config_keys_list_valid_ones():
     with pytest.raises(ValueError, match="valid tasks: block_stacking, house_building_1"):
         pixelds.make("tower_of_hanoi")
-    with pytest.raises(ValueError, match="valid keys: pixels, workspace_size"):
+    with pytest.raises(ValueError, match="valid keys here: pixels, workspace_size"):
         pixelds.make("block_stacking", pixel=64)
     with pytest.raises(ValueError, match="num_cubes"):
         pixelds.make("house_building_1", num_cubes=3)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from pixelds.learning.networks import NetworkConfig, build_network, load_network, load_weights, save_network
+from pixelds.learning.networks import build_network, load_network, load_weights, network_config, save_network
 from pixelds.learning.networks.equi_unet import SteerableConv
 
 
@@ -28,7 +28,7 @@ def scene(b: int, pixels: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tenso
 @pytest.fixture(scope="module")
 def net():
     torch.manual_seed(0)
-    return build_network(NetworkConfig(arch="equi_unet"))  # the recipes' size: 90 x 90, R = 8
+    return build_network(network_config(arch="equi_unet"))  # the recipes' size: 90 x 90, R = 8
 
 
 @pytest.mark.parametrize("grad", [True, False])
@@ -50,13 +50,13 @@ def test_quarter_turn_rotates_the_q_map_and_shifts_rotations_by_half(net, holdin
     assert q.std() > 1e-4  # not a constant map
 
 
-@pytest.mark.parametrize("after", [False, True], ids=["film-before-relu", "film-after-relu"])
-def test_a_film_shift_that_switches_a_level_off_flattens_the_map_only_before_the_relu(after):
-    """The failure seen on house_building_4 (seed 1): the top decoder level's FiLM (1 + scale -0.52,
-    shift -1.29) put every pre-activation below zero, the ReLU output was all zero, the pick Q map flat
-    (std 2e-8), and no gradient came back. With FiLM after the ReLU the map keeps detail and gradient."""
+@pytest.mark.parametrize("v1", [True, False], ids=["format-1", "current"])
+def test_a_film_shift_that_switches_a_level_off_flattens_the_map_only_before_the_activation(v1):
+    """A FiLM shift below every pre-activation of the top decoder level: applied before the ReLU
+    (format 1) the level outputs zeros, the pick Q map is flat and no gradient comes back; applied after
+    the activation (the design) the map keeps its detail and its gradient."""
     torch.manual_seed(0)
-    model = build_network(NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, film_after_relu=after))
+    model = build_network(network_config(arch="equi_unet", pixels=32, num_rotations=4, v1_activations=v1))
     depth, in_hand = scene(2, 32)
     hold = torch.zeros(2, dtype=torch.long)
     pick = model.pick
@@ -69,19 +69,17 @@ def test_a_film_shift_that_switches_a_level_off_flattens_the_map_only_before_the
     q = model.q_all(depth, in_hand, hold)
     q.std().backward()
     grad = sum(float(p.grad.abs().sum()) for p in pick.up[-1].parameters())
-    if after:
-        assert q.std() > 1e-4 and grad > 0
-    else:
+    if v1:
         assert q.std() < 1e-6 and grad == 0
+    else:
+        assert q.std() > 1e-4 and grad > 0
 
 
-@pytest.mark.parametrize("leak", [0.0, 0.01], ids=["relu", "leaky"])
-def test_a_decoder_conv_pushed_below_zero_gets_a_gradient_only_with_a_leak(leak):
-    """Seed 2 of house_building_4: the top decoder conv's pre-activations all went negative (FiLM after
-    the ReLU then gives a constant), the map went flat and the conv got no gradient; a leak keeps one."""
+def test_a_decoder_conv_pushed_below_zero_still_gets_a_gradient():
+    """The top decoder conv's pre-activations all negative: with a plain ReLU the map would go flat
+    and the conv get no gradient; the leak keeps both."""
     torch.manual_seed(0)
-    cfg = NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, film_after_relu=True, leaky_relu=leak)
-    model = build_network(cfg)
+    model = build_network(network_config(arch="equi_unet", pixels=32, num_rotations=4))
     depth, in_hand = scene(2, 32)
     top = model.pick.up[-1].conv
     with torch.no_grad():
@@ -90,17 +88,13 @@ def test_a_decoder_conv_pushed_below_zero_gets_a_gradient_only_with_a_leak(leak)
     q.std().backward()
     grad = float(top.weights.grad.abs().sum())
     inner = max(float(m.detach().std()) for m in q[..., 2:-2, 2:-2])  # per scene; padding marks the border
-    if leak:
-        assert inner > 1e-4 and grad > 0
-    else:
-        assert inner < 1e-5 and grad == 0
+    assert inner > 1e-4 and grad > 0
 
 
-@pytest.mark.parametrize("leak", [0.0, 0.01], ids=["relu", "leaky"])
-def test_film_after_relu_and_a_leak_keep_the_quarter_turn_symmetry(leak):
+@pytest.mark.parametrize("v1", [True, False], ids=["format-1", "current"])
+def test_both_activation_orders_keep_the_quarter_turn_symmetry(v1):
     torch.manual_seed(2)
-    cfg = NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, film_after_relu=True, leaky_relu=leak)
-    model = build_network(cfg)
+    model = build_network(network_config(arch="equi_unet", pixels=32, num_rotations=4, v1_activations=v1))
     depth, in_hand = scene(2, 32, seed=3)
     hold = torch.tensor([0, 1])
     with torch.no_grad():
@@ -108,35 +102,6 @@ def test_film_after_relu_and_a_leak_keep_the_quarter_turn_symmetry(leak):
         turned = model.q_all(torch.rot90(depth, 1, (1, 2)), in_hand, hold)
     expected = torch.roll(torch.rot90(q, 1, (2, 3)), 2, dims=1)
     assert (turned - expected).abs().max() <= 1e-5 * max(1.0, q.abs().max().item()) and q.std() > 1e-4
-
-
-def test_scene_context_keeps_the_symmetry_and_reaches_the_map_and_the_stage():
-    torch.manual_seed(4)
-    cfg = NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, stage_head=True, context_cnn=4)
-    model = build_network(cfg)
-    depth, in_hand = scene(2, 32, seed=5)
-    hold = torch.tensor([0, 1])
-    with torch.no_grad():
-        q, stage = model.q_all_and_stage(depth, in_hand, hold)
-        for quarter in (1, 2, 3):
-            turned, turned_stage = model.q_all_and_stage(torch.rot90(depth, quarter, (1, 2)), in_hand, hold)
-            expected = torch.roll(torch.rot90(q, quarter, (2, 3)), quarter * 2, dims=1)
-            assert (turned - expected).abs().max() <= 1e-5 * max(1.0, q.abs().max().item())
-            assert torch.allclose(turned_stage, stage, atol=1e-5)
-        # The branch is not a quarter-turn-invariant function of one turn alone: only the average is.
-        branch = model.pick.scene
-        one_turn = branch.convs(depth.unsqueeze(1)).mean(dim=(2, 3))
-        other_turn = branch.convs(torch.rot90(depth, 1, (1, 2)).unsqueeze(1)).mean(dim=(2, 3))
-        assert (one_turn - other_turn).abs().max() > 1e-4
-    # Its gradient reaches it through both the map and the stage head.
-    for out in (q, stage):
-        model.zero_grad()
-        q_g, stage_g = model.q_all_and_stage(depth, in_hand, hold)
-        (q_g.square().mean() if out is q else stage_g.sum()).backward()
-        grad = model.pick.scene.convs[0].weight.grad
-        assert grad is not None and grad.abs().sum() > 0
-    with pytest.raises(ValueError, match="context_cnn: only for equi_unet"):
-        NetworkConfig(arch="unet", context_cnn=8)
 
 
 def test_a_yaw_step_of_the_scene_shifts_the_rotation_channels_forward():
@@ -191,7 +156,7 @@ def test_state_dict_is_the_same_in_train_and_eval_mode_and_holds_only_parameters
 
 def test_cached_filters_follow_optimizer_steps_and_loaded_weights(tmp_path: Path):
     torch.manual_seed(1)
-    model = build_network(NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4))
+    model = build_network(network_config(arch="equi_unet", pixels=32, num_rotations=4))
     depth, in_hand = scene(2, 32)
     hold = torch.tensor([0, 1])
     model.eval()
@@ -231,7 +196,7 @@ def test_export_gives_plain_convolutions_with_the_same_q_maps(net):
 
 def test_checkpoints_load_back_and_refuse_another_arch(tmp_path: Path):
     torch.manual_seed(2)
-    model = build_network(NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4)).eval()
+    model = build_network(network_config(arch="equi_unet", pixels=32, num_rotations=4)).eval()
     folder = save_network(model, tmp_path / "equi")
     loaded = load_network(folder, expected_arch="equi_unet").eval()
     depth, in_hand = scene(2, 32)
@@ -242,20 +207,20 @@ def test_checkpoints_load_back_and_refuse_another_arch(tmp_path: Path):
     with pytest.raises(ValueError, match="holds architecture 'equi_unet', expected 'unet'"):
         load_network(folder, expected_arch="unet")
     with pytest.raises(ValueError, match="architecture 'equi_unet'"):
-        load_weights(build_network(NetworkConfig(arch="unet", pixels=32, num_rotations=4)), folder)
+        load_weights(build_network(network_config(arch="unet", pixels=32, num_rotations=4)), folder)
 
 
 def test_channels_must_be_whole_regular_fields():
     with pytest.raises(ValueError, match="multiple of 2 \\* num_rotations = 16"):
-        NetworkConfig(arch="equi_unet", unet_channels=24)
-    assert NetworkConfig(arch="equi_unet", num_rotations=4, unet_channels=24).unet_channels == 24
+        network_config(arch="equi_unet", unet_channels=24)
+    assert network_config(arch="equi_unet", num_rotations=4, unet_channels=24).unet_channels == 24
 
 
 def test_stage_head_is_rotation_invariant_routed_per_sample_and_trains_the_encoder():
     from pixelds.learning.algorithms import ALGORITHMS, TensorBatch, compute_loss
 
     torch.manual_seed(0)
-    net = build_network(NetworkConfig(arch="equi_unet", stage_head=True))
+    net = build_network(network_config(arch="equi_unet", stage_head=True))
     depth, in_hand = scene(4, 90)
     hold = torch.tensor([0, 1, 0, 1])
     net.eval()
@@ -301,8 +266,8 @@ def test_stage_options_are_checked():
     from pixelds.learning.config import TrainConfig
     from pixelds.typed_config import ConfigError, from_dict
 
-    with pytest.raises(ValueError, match="stage_head: only equi_unet"):
-        NetworkConfig(arch="unet", stage_head=True)
+    with pytest.raises(ValueError, match="network.stage_head: unknown key"):
+        network_config(arch="unet", stage_head=True)
     base = {
         "task": "block_stacking",
         "network": {"arch": "equi_unet"},
@@ -312,20 +277,3 @@ def test_stage_options_are_checked():
         from_dict(TrainConfig, base)
     base["network"]["stage_head"] = True
     assert from_dict(TrainConfig, base).algo.stage_weight == 1.0
-
-
-def test_head_scale_shrinks_the_initial_q_map_and_nothing_else():
-    depth, in_hand = scene(2, 32, seed=3)
-    hold = torch.tensor([0, 1])
-    maps = {}
-    for scale in (1.0, 0.1):
-        torch.manual_seed(1)
-        model = build_network(NetworkConfig(arch="equi_unet", pixels=32, num_rotations=4, head_scale=scale))
-        with torch.no_grad():
-            maps[scale] = model.q_all(depth, in_hand, hold)
-    # Same draws, the head's filters (and bias) scaled: the map is scaled, its arg-max kept.
-    assert torch.allclose(maps[0.1], 0.1 * maps[1.0], atol=1e-6) and maps[1.0].std() > 1e-3
-    with pytest.raises(ValueError, match="head_scale: only for equi_unet"):
-        NetworkConfig(arch="unet", head_scale=0.1)
-    with pytest.raises(ValueError, match="head_scale: must be > 0"):
-        NetworkConfig(arch="equi_unet", head_scale=0.0)

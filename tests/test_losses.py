@@ -48,12 +48,6 @@ def test_cross_entropy_over_the_whole_map():
     assert losses.cross_entropy(q, a, temperature=2.0).item() == pytest.approx(expected_t, abs=1e-6)
 
 
-def test_dqfd_margin():
-    q = _qmap()
-    assert losses.dqfd_margin(q, torch.tensor([[0, 0, 0]]), margin=0.5).item() == pytest.approx(3.5)
-    assert losses.dqfd_margin(q, torch.tensor([[0, 1, 1]]), margin=0.5).item() == pytest.approx(0.0)
-
-
 def test_sdqfd_margin_averages_all_violations():
     q = _qmap()
     # expert = 3; with margin 1.5 only the action worth 2 violates: 2 + 1.5 - 3 = 0.5

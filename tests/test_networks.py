@@ -23,6 +23,7 @@ from pixelds.learning.networks import (
     compile_network,
     load_network,
     load_weights,
+    network_config,
     padded_size,
     rotate_batch,
     save_network,
@@ -46,7 +47,7 @@ def make_states(b: int, pixels: int, seed: int = 0, in_hand_size: int = 24) -> t
 
 
 def small(arch: str, **kw) -> NetworkConfig:
-    return NetworkConfig(
+    return network_config(
         arch=arch, pixels=kw.pop("pixels", 32), num_rotations=kw.pop("num_rotations", 4), **kw
     )
 
@@ -183,7 +184,7 @@ SHAPE_CASES = [
 @pytest.mark.parametrize("arch, pixels, num_rotations", SHAPE_CASES)
 def test_output_shapes(arch, pixels, num_rotations):
     torch.manual_seed(0)
-    net = build_network(NetworkConfig(arch=arch, pixels=pixels, num_rotations=num_rotations)).eval()
+    net = build_network(network_config(arch=arch, pixels=pixels, num_rotations=num_rotations)).eval()
     depth, in_hand, holding = make_states(2, pixels)
     with torch.no_grad():
         q = net.q_all(depth, in_hand, holding)
@@ -337,7 +338,7 @@ def test_save_load_round_trip_gives_identical_outputs(arch, tmp_path: Path):
     net = build_network(small(arch)).eval()
     folder = save_network(net, tmp_path / "ckpt")
     meta = json.loads((folder / "config.json").read_text())
-    assert meta["arch"] == arch and meta["format_version"] == 1 and meta["config"]["pixels"] == 32
+    assert meta["arch"] == arch and meta["format_version"] == 2 and meta["config"]["pixels"] == 32
     assert (folder / "model.safetensors").is_file()
     loaded = load_network(folder, expected_arch=arch).eval()
     assert loaded.config == net.config

@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from pixelds.learning.networks import NetworkConfig, build_network
+from pixelds.learning.networks import build_network, network_config
 from pixelds.learning.networks.packed_linear import PackedInferenceLinear, mkl_packing_available
 
 needs_mkl = pytest.mark.skipif(not mkl_packing_available(), reason="torch build without MKL packed linear")
@@ -107,7 +107,7 @@ def test_weights_made_in_inference_mode_take_the_ordinary_path() -> None:
 
 def test_dynamic_filter_greedy_is_unchanged_by_packing() -> None:
     torch.manual_seed(0)
-    cfg = NetworkConfig(arch="fcn_dynamic", pixels=32, num_rotations=4, in_hand_size=16)
+    cfg = network_config(arch="fcn_dynamic", pixels=32, num_rotations=4, in_hand_size=16)
     net = build_network(cfg).eval()
     depth = 0.03 * (torch.rand(1, 32, 32) > 0.9).float()
     in_hand, holding = 0.03 * torch.rand(1, 16, 16), torch.ones(1)

@@ -71,7 +71,7 @@ def test_wrong_type_names_its_path(tmp_path):
         load_recipe(_write(tmp_path, {"online": {"episodes": "many"}}))
     with pytest.raises(ConfigError, match=r"^algo\.lr: expected a number"):
         load_recipe(_write(tmp_path, {"algo": {"lr": True}}))
-    with pytest.raises(ConfigError, match=r"^network: .*arch"):
+    with pytest.raises(ConfigError, match=r"^network\.arch: unknown architecture"):
         load_recipe(_write(tmp_path, {"network": {"arch": "resnet"}}))
 
 

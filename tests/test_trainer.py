@@ -352,9 +352,9 @@ def test_pretraining_warms_the_learning_rate_up_from_the_update_counter(dataset,
     seen = []
     real = Trainer._update
 
-    def update(self, net, target, opt, buf, algo):
-        seen.append(opt.param_groups[0]["lr"])
-        return real(self, net, target, opt, buf, algo)
+    def update(self, algo):
+        seen.append(self.opt.param_groups[0]["lr"])
+        return real(self, algo)
 
     monkeypatch.setattr(Trainer, "_update", update)
     cfg = _cfg(dataset, **{"pretrain.updates": 6, "pretrain.warmup": 4, "pretrain.lr": 2e-3,
@@ -371,10 +371,10 @@ def test_online_learning_rate_anneals_to_lr_end_over_the_online_episodes(dataset
     seen = []
     real = Trainer._update
 
-    def update(self, net, target, opt, buf, algo, online=False):
+    def update(self, algo, online=False):
         if online:
-            seen.append((self.state.episode, opt.param_groups[0]["lr"]))
-        return real(self, net, target, opt, buf, algo, online=online)
+            seen.append((self.state.episode, self.opt.param_groups[0]["lr"]))
+        return real(self, algo, online=online)
 
     monkeypatch.setattr(Trainer, "_update", update)
     cfg = _cfg(dataset, **{"pretrain.updates": 2, "pretrain.lr": 5e-3, "algo.name": "dagger",

@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     todo = [r for r in runs if _status(r.out) != "done"]
     print(f"{len(runs)} runs ({len(runs) - len(todo)} already done) -> {out_root}")
     # Datasets shared by several runs are made once, here, rather than raced for by the runs.
-    from pixelds.learning.trainer import prepare_datasets
+    from pixelds.learning.datasets import prepare_datasets
 
     made: set[tuple] = set()
     for r in todo:

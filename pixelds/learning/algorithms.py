@@ -18,15 +18,15 @@ from pixelds.learning import losses
 @dataclass(frozen=True)
 class Algorithm:
     name: str
-    value: str | None  # "td" | "qstar" | None
-    imitation: str | None  # "ce" | "dqfd" | "sdqfd" | None
-    imitation_on: (
-        str  # "expert": samples whose executed action was the expert's; "labelled": any with a label
-    )
-    exploration: str  # "noise" (thesis Alg. 6) | "guided" (eq. 3.11) | "none"
-    expert_fraction: float | None  # share of expert transitions in each minibatch (None: uniform)
-    dqn_family: bool  # thesis batch size 32 (DQN variants) or 16 (the others)
     summary: str
+    value: str | None = None  # "td" | "qstar" | None
+    imitation: str | None = None  # "ce" | "sdqfd" | None
+    # Which samples the imitation term sees: "expert" (the executed action was the expert's) or
+    # "labelled" (any sample with an expert label, e.g. the learner's own states under DAgger).
+    imitation_on: str = "expert"
+    exploration: str = "noise"  # "noise" (thesis Alg. 6) | "guided" (eq. 3.11) | "none"
+    expert_fraction: float | None = None  # share of expert transitions in each minibatch (None: uniform)
+    dqn_family: bool = False  # thesis batch size 32 (DQN variants) or 16 (the others)
 
     @property
     def uses_target_network(self) -> bool:
@@ -47,53 +47,54 @@ class Algorithm:
 ALGORITHMS: dict[str, Algorithm] = {
     a.name: a
     for a in (
-        Algorithm("dqn", "td", None, "expert", "noise", None, True, "DQN: Huber TD with a target network"),
-        Algorithm("dqn_qstar", "qstar", None, "expert", "noise", None, True, "DQN regressing on gamma**tau*"),
+        Algorithm("dqn", "DQN: Huber TD with a target network", value="td", dqn_family=True),
+        Algorithm("dqn_qstar", "DQN regressing on gamma**tau*", value="qstar", dqn_family=True),
         Algorithm(
-            "dqn_guided", "td", None, "expert", "guided", None, True, "DQN with expert-guided exploration"
+            "dqn_guided",
+            "DQN with expert-guided exploration",
+            value="td",
+            exploration="guided",
+            dqn_family=True,
         ),
         Algorithm(
             "dqn_qstar_guided",
-            "qstar",
-            None,
-            "expert",
-            "guided",
-            None,
-            True,
             "DQN+Q* with guided exploration",
+            value="qstar",
+            exploration="guided",
+            dqn_family=True,
         ),
         Algorithm(
             "dagger",
-            None,
-            "ce",
-            "labelled",
-            "guided",
-            None,
-            False,
             "modified DAgger: cross-entropy of every visited state against the expert's action",
+            imitation="ce",
+            imitation_on="labelled",
+            exploration="guided",
         ),
         Algorithm(
             "adet",
-            "td",
-            "ce",
-            "expert",
-            "guided",
-            0.5,
-            False,
             "modified ADET: TD + w * tempered cross-entropy on expert samples, half-expert batches",
+            value="td",
+            imitation="ce",
+            exploration="guided",
+            expert_fraction=0.5,
         ),
-        Algorithm("adet_qstar", "qstar", "ce", "expert", "guided", 0.5, False, "ADET with the Q* value term"),
+        Algorithm(
+            "adet_qstar",
+            "ADET with the Q* value term",
+            value="qstar",
+            imitation="ce",
+            exploration="guided",
+            expert_fraction=0.5,
+        ),
         Algorithm(
             "sdqfd",
-            "td",
-            "sdqfd",
-            "expert",
-            "noise",
-            0.5,
-            True,
             "DQfD-style TD + strict large-margin loss on expert samples",
+            value="td",
+            imitation="sdqfd",
+            expert_fraction=0.5,
+            dqn_family=True,
         ),
-        Algorithm("bc", None, "ce", "expert", "none", None, False, "behaviour cloning on expert samples"),
+        Algorithm("bc", "behaviour cloning on expert samples", imitation="ce", exploration="none"),
     )
 }
 
@@ -175,8 +176,6 @@ def compute_loss(
         safe = torch.where(labelled.unsqueeze(1), b.expert_action, torch.zeros_like(b.expert_action))
         if algo.imitation == "ce":
             per_im = losses.cross_entropy(q_map, safe, temperature)
-        elif algo.imitation == "dqfd":
-            per_im = losses.dqfd_margin(q_map, safe, margin)
         else:
             per_im = losses.sdqfd_margin(q_map, safe, margin)
         im = losses.masked_mean(per_im, mask)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from pixelds.env.config import EnvConfig
 from pixelds.env.seeds import EVAL_SEED_START, ONLINE_SEED_START, SEED_LIMIT, SELECTION_SEED_START
-from pixelds.learning.networks import NetworkConfig
+from pixelds.learning.networks import NetworkConfig, UNetConfig
 from pixelds.typed_config import ConfigError
 
 
@@ -47,7 +47,6 @@ class AlgoSection:
     margin: float = 0.1  # DQfD / SDQfD margin
     expert_fraction: float | None = None  # share of expert transitions per batch (None: the algorithm's)
     grad_clip: float = 10.0
-    weight_decay: float = 0.0
     # Weight of the stage head's tau* regression (needs network.stage_head), added to every update's loss.
     stage_weight: float = 0.0
 
@@ -130,8 +129,9 @@ class TrainConfig:
     device: str = "cpu"
     threads: int | None = None  # torch CPU threads (None: torch's default; sweeps set 1 per parallel run)
     task: str = "block_stacking"
-    env: dict = field(default_factory=dict)  # EnvConfig options
-    network: dict = field(default_factory=lambda: {"arch": "unet"})  # NetworkConfig fields
+    env: EnvConfig = field(default_factory=EnvConfig)
+    # The network's action space (pixels, rotations, in-hand size) is the env's, filled in here.
+    network: NetworkConfig = field(default_factory=UNetConfig)
     # Start from this network (a run folder, a checkpoint or a network folder; same arch and sizes)
     # instead of a fresh one, e.g. to fine-tune one pretrained network in several ways.
     init: str = ""
@@ -148,27 +148,9 @@ class TrainConfig:
     variants: list[VariantSection] = field(default_factory=list)  # for sweeps: arms to compare
 
     def __post_init__(self) -> None:
-        try:
-            env = EnvConfig.from_kwargs(**self.env)
-        except ValueError as exc:
-            raise ConfigError(f"env: {exc}") from None
-        try:
-            net = NetworkConfig.from_dict(
-                {
-                    "pixels": env.pixels,
-                    "num_rotations": env.num_rotations,
-                    "in_hand_size": env.in_hand_size,
-                    **self.network,
-                }
-            )
-        except ValueError as exc:
-            raise ConfigError(f"network: {exc}") from None
-        if (net.pixels, net.num_rotations, net.in_hand_size) != (
-            env.pixels,
-            env.num_rotations,
-            env.in_hand_size,
-        ):
-            raise ConfigError("network: pixels/num_rotations/in_hand_size must match env")
+        env = self.env
+        net = self.network.with_action_space(env.pixels, env.num_rotations, env.in_hand_size)
+        object.__setattr__(self, "network", net)
         from pixelds.learning.algorithms import ALGORITHMS
 
         for key, name in (("algo.name", self.algo.name), ("pretrain.algo", self.pretrain.algo)):
@@ -176,7 +158,7 @@ class TrainConfig:
                 raise ConfigError(f"{key}: unknown algorithm {name!r}; valid: {', '.join(ALGORITHMS)}")
         if self.algo.stage_weight < 0:
             raise ConfigError("algo.stage_weight: must be >= 0")
-        if self.algo.stage_weight > 0 and not net.stage_head:
+        if self.algo.stage_weight > 0 and not getattr(net, "stage_head", False):
             raise ConfigError("algo.stage_weight: needs network.stage_head: true (an equi_unet head)")
         if self.pretrain.checkpoint_every < 0:
             raise ConfigError("pretrain.checkpoint_every: must be >= 0 (0: checkpoint only at the end)")
@@ -209,17 +191,3 @@ class TrainConfig:
                     f"held-out seeds in [{EVAL_SEED_START}, {SEED_LIMIT}) apart from the test seeds "
                     f"[{ev.seed_start}, {test_stop})"
                 )
-
-    def env_config(self) -> EnvConfig:
-        return EnvConfig.from_kwargs(**self.env)
-
-    def network_config(self) -> NetworkConfig:
-        env = self.env_config()
-        return NetworkConfig.from_dict(
-            {
-                "pixels": env.pixels,
-                "num_rotations": env.num_rotations,
-                "in_hand_size": env.in_hand_size,
-                **self.network,
-            }
-        )

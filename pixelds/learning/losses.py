@@ -1,4 +1,4 @@
-"""Loss terms as small pure functions over a batch (thesis 3.2, plus DQfD-style margins and BC).
+"""Loss terms as small pure functions over a batch (thesis 3.2, plus a strict DQfD-style margin and BC).
 
 Every function takes tensors and returns per-sample losses (B,) so the trainer can weight them
 (importance weights, expert masks) and log each term; ``masked_mean`` reduces them.
@@ -58,22 +58,12 @@ def cross_entropy(q_all: torch.Tensor, expert_action: torch.Tensor, temperature:
     return F.cross_entropy(logits, _flat_index(expert_action, q_all), reduction="none")
 
 
-def dqfd_margin(q_all: torch.Tensor, expert_action: torch.Tensor, margin: float = 0.1) -> torch.Tensor:
-    """DQfD large-margin loss: max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E), l = margin off the expert action."""
-    b = q_all.shape[0]
-    flat = q_all.reshape(b, -1)
-    idx = _flat_index(expert_action, q_all)
-    q_e = flat.gather(1, idx.unsqueeze(1)).squeeze(1)
-    bonus = torch.full_like(flat, margin)
-    bonus.scatter_(1, idx.unsqueeze(1), 0.0)
-    return (flat + bonus).max(dim=1).values - q_e
-
-
 def sdqfd_margin(q_all: torch.Tensor, expert_action: torch.Tensor, margin: float = 0.1) -> torch.Tensor:
     """Strict large margin (SDQfD): every non-expert action is pushed ``margin`` below the expert's.
 
-    Mean over the violating actions of Q(s, a) + margin - Q(s, a_E) (0 when none violates): unlike the
-    DQfD max, it corrects all offending pixels at once, which matters with thousands of actions.
+    Mean over the violating actions of Q(s, a) + margin - Q(s, a_E) (0 when none violates): unlike
+    DQfD's max over actions, it corrects all offending pixels at once, which matters with thousands of
+    actions.
     """
     b = q_all.shape[0]
     flat = q_all.reshape(b, -1)

@@ -145,9 +145,17 @@ def check_compatible(
         raise PixeldsError(f"dataset {name} was made for another setup: {', '.join(problems)}")
 
 
+def selected_episodes(data: DatasetEpisodes, split: str = "train", max_episodes: int | None = None):
+    """The (start, stop) frame ranges of ``split``'s episodes ("train", "valid" or "all"), at most
+    ``max_episodes`` of them."""
+    wanted = set(data.meta["split"][f"{split}_episodes"]) if split in ("train", "valid") else None
+    chosen = [r for e, r in enumerate(data.episodes()) if wanted is None or e in wanted]
+    return chosen[:max_episodes]
+
+
 def prefill(
     buffer: ReplayBuffer,
-    sources: list[str | Path],
+    sources: list[str | Path | DatasetEpisodes],
     task: str,
     num_rotations: int,
     permanent: bool = False,
@@ -155,23 +163,21 @@ def prefill(
     split: str = "train",
     copies: Callable[[Episode], list[Episode]] | None = None,
 ) -> dict:
-    """Add the ``split`` episodes of each dataset to ``buffer``; returns counts per source.
+    """Add the ``split`` episodes of each dataset (a source, or one already loaded) to ``buffer``;
+    returns counts per source. ``max_episodes`` caps the episodes taken over all sources.
 
     ``copies`` (e.g. SE(2) augmentation) makes extra episodes from each one, stored beside it; the
     report counts dataset episodes and transitions, and the copies' transitions as ``copy_transitions``.
     """
     report = {"episodes": 0, "transitions": 0, "copy_transitions": 0, "sources": []}
     for src in sources:
-        root = resolve_dataset(src)
-        data = load_dataset_episodes(root)
-        check_compatible(data.meta, task, buffer.pixels, buffer.in_hand_size, num_rotations, str(src))
-        wanted = set(data.meta["split"][f"{split}_episodes"]) if split in ("train", "valid") else None
+        data = src if isinstance(src, DatasetEpisodes) else load_dataset_episodes(resolve_dataset(src))
+        root = data.root
+        name = str(root if isinstance(src, DatasetEpisodes) else src)
+        check_compatible(data.meta, task, buffer.pixels, buffer.in_hand_size, num_rotations, name)
+        left = None if max_episodes is None else max(0, max_episodes - report["episodes"])
         n_ep = n_tr = 0
-        for e, (a, b) in enumerate(data.episodes()):
-            if wanted is not None and e not in wanted:
-                continue
-            if max_episodes is not None and report["episodes"] + n_ep >= max_episodes:
-                break
+        for a, b in selected_episodes(data, split, left):
             sl = slice(a, b)
             t = b - a - 1  # the last frame is the state after the final action
             episode = Episode(
@@ -193,7 +199,5 @@ def prefill(
             report["copy_transitions"] += t * len(extra)
         report["episodes"] += n_ep
         report["transitions"] += n_tr
-        report["sources"].append(
-            {"source": str(src), "root": str(root), "episodes": n_ep, "transitions": n_tr}
-        )
+        report["sources"].append({"source": name, "root": str(root), "episodes": n_ep, "transitions": n_tr})
     return report

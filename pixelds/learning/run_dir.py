@@ -59,7 +59,7 @@ def _with_defaults(cls: type, stored: dict) -> dict:
 
 METRIC_FIELDS = [
     "phase", "episode", "env_steps", "updates", "seed", "train_success", "return", "length", "eps",
-    "loss", "loss_td", "loss_qstar", "loss_ce", "loss_dqfd", "loss_sdqfd", "loss_stage", "q_mean",
+    "loss", "loss_td", "loss_qstar", "loss_ce", "loss_sdqfd", "loss_stage", "q_mean",
     "eval_success", "eval_episodes", "valid_success", "wall_s",
 ]  # fmt: skip
 KEEP_CHECKPOINTS = 2

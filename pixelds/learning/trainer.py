@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import copy
 import json
-import re
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -31,10 +30,11 @@ from pixelds.learning.augment import Episode, augment_batch, se2_copies
 from pixelds.learning.buffer import ReplayBuffer
 from pixelds.learning.collector import EnvPool
 from pixelds.learning.config import TrainConfig
+from pixelds.learning.datasets import prepare_datasets
 from pixelds.learning.evaluate import expert_policy, greedy_policy, run_episodes
 from pixelds.learning.networks import build_network, load_weights, save_network
 from pixelds.learning.policy import select_actions
-from pixelds.learning.prefill import load_dataset_episodes, prefill, resolve_dataset
+from pixelds.learning.prefill import load_dataset_episodes, prefill, resolve_dataset, selected_episodes
 from pixelds.learning.run_dir import RunDir, find_network
 from pixelds.learning.schedules import linear_schedule, online_lr, pretrain_lr, set_lr
 
@@ -50,11 +50,6 @@ class TrainerState:
     best_valid: float | None = None  # best success on the selection seeds so far (eval.valid_episodes)
     best_episode: int | None = None  # online episode after which that network was scored
     best_updates: int | None = None  # and the gradient updates it had had
-
-
-def _looks_like_repo_id(text: str) -> bool:
-    """``user/name`` with no local meaning: fetched from the Hugging Face Hub."""
-    return bool(re.fullmatch(r"[\w.-]+/[\w.-]+", text)) and not text.startswith(".")
 
 
 def resolve_device(name: str) -> torch.device:
@@ -92,8 +87,7 @@ class Trainer:
         self.algo = ALGORITHMS[cfg.algo.name]
         self.pre_algo = ALGORITHMS[cfg.pretrain.algo or cfg.algo.name]
         self.exploration = resolve_exploration(self.algo, cfg)
-        self.env_cfg = cfg.env_config()
-        self.net_cfg = cfg.network_config()
+        self.env_cfg = cfg.env
         self.state = TrainerState()
         self.rng = np.random.default_rng(cfg.seed)
         torch.manual_seed(cfg.seed)
@@ -111,34 +105,26 @@ class Trainer:
         self._augment_rng = np.random.default_rng([cfg.seed, 0xA6])
         self._best_net = None  # copy of the best network on the selection seeds (eval.valid_episodes)
         self._scored_updates: int | None = None  # updates of the network last scored for selection
+        # The learner. The buffer is built in train(), once the datasets exist (they set its size).
+        self.net = build_network(cfg.network).to(self.device)
+        uses_target = self.algo.uses_target_network or self.pre_algo.uses_target_network
+        self.target = copy.deepcopy(self.net).eval() if uses_target else None
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.algo.lr)
+        self.buf: ReplayBuffer | None = None
 
     # ------------------------------------------------------------------ setup
-    def _datasets(self) -> list[str]:
-        return prepare_datasets(self.cfg, self.progress)
-
-    def _build(self):
-        net = build_network(self.net_cfg).to(self.device)
-        target = (
-            copy.deepcopy(net).eval()
-            if self.algo.uses_target_network or self.pre_algo.uses_target_network
-            else None
-        )
-        opt = torch.optim.Adam(net.parameters(), lr=self.cfg.algo.lr, weight_decay=self.cfg.algo.weight_decay)
-        return net, target, opt
-
-    def _build_buffer(self, sources: list[str]) -> tuple[ReplayBuffer, dict]:
+    def _build_buffer(self, sources: list[str]) -> dict:
+        """The replay buffer, pre-filled from the datasets (each read once); the pre-fill report."""
         cfg = self.cfg
-        permanent_needed = 0
-        roots = [resolve_dataset(s) for s in sources]
-        for ds, root in zip(cfg.datasets, roots, strict=True):
-            if ds.permanent:
-                data = load_dataset_episodes(root)
-                train = set(data.meta["split"]["train_episodes"])
-                eps = [(a, b) for e, (a, b) in enumerate(data.episodes()) if e in train][: ds.max_episodes]
-                permanent_needed += sum(b - a for a, b in eps) * (1 + cfg.augment.copies)
-        capacity = max(cfg.buffer.capacity, permanent_needed + 1024)
-        buf = ReplayBuffer(
-            capacity,
+        loaded = [load_dataset_episodes(resolve_dataset(s)) for s in sources]
+        permanent_needed = sum(
+            sum(b - a for a, b in selected_episodes(data, "train", ds.max_episodes))
+            * (1 + cfg.augment.copies)
+            for ds, data in zip(cfg.datasets, loaded, strict=True)
+            if ds.permanent
+        )
+        self.buf = ReplayBuffer(
+            max(cfg.buffer.capacity, permanent_needed + 1024),
             self.env_cfg.pixels,
             self.env_cfg.in_hand_size,
             permanent=permanent_needed,
@@ -146,21 +132,20 @@ class Trainer:
             seed=cfg.seed,
         )
         report = {"episodes": 0, "transitions": 0, "copy_transitions": 0, "sources": []}
-        for ds, root in zip(cfg.datasets, roots, strict=True):
+        for ds, data in zip(cfg.datasets, loaded, strict=True):
             r = prefill(
-                buf,
-                [root],
+                self.buf,
+                [data],
                 cfg.task,
                 self.env_cfg.num_rotations,
                 permanent=ds.permanent,
                 max_episodes=ds.max_episodes,
                 copies=self._copies if cfg.augment.copies > 0 else None,
             )
-            report["episodes"] += r["episodes"]
-            report["transitions"] += r["transitions"]
-            report["copy_transitions"] += r["copy_transitions"]
-            report["sources"] += r["sources"]
-        return buf, report
+            r["sources"][0]["source"] = ds.path
+            for key in ("episodes", "transitions", "copy_transitions", "sources"):
+                report[key] += r[key]
+        return report
 
     def _copies(self, episode: Episode) -> list[Episode]:
         aug = self.cfg.augment
@@ -169,7 +154,8 @@ class Trainer:
         )
 
     # ------------------------------------------------------------------ updates
-    def _update(self, net, target, opt, buf: ReplayBuffer, algo: Algorithm, online: bool = False) -> dict:
+    def _update(self, algo: Algorithm, online: bool = False) -> dict:
+        net, target, opt, buf = self.net, self.target, self.opt, self.buf
         cfg = self.cfg.algo
         frac = cfg.expert_fraction if cfg.expert_fraction is not None else algo.expert_fraction
         batch = buf.sample(batch_size_for(algo, self.cfg), expert_fraction=frac)
@@ -206,12 +192,13 @@ class Trainer:
     def _elapsed(self) -> float:
         return time.perf_counter() + self._wall0
 
-    def _checkpoint(self, net, target, opt, buf: ReplayBuffer) -> None:
+    def _checkpoint(self) -> None:
+        net, target, opt, buf = self.net, self.target, self.opt, self.buf
         s = self.state
         s.wall_s = self._elapsed()
         name = f"ckpt-{s.updates:09d}-{s.episode:07d}"
 
-        env = dict(self.cfg.env)
+        env = self.cfg.env.overrides()
 
         def write(folder: Path) -> None:
             save_network(
@@ -239,15 +226,16 @@ class Trainer:
 
         self.run.save_checkpoint(name, write)
 
-    def _load_init(self, net, target) -> None:
+    def _load_init(self) -> None:
         try:
-            load_weights(net, find_network(self.cfg.init))
+            load_weights(self.net, find_network(self.cfg.init))
         except ValueError as exc:
             raise PixeldsError(f"init: {exc}") from None
-        if target is not None:
-            target.load_state_dict(net.state_dict())
+        if self.target is not None:
+            self.target.load_state_dict(self.net.state_dict())
 
-    def _restore(self, net, target, opt, buf: ReplayBuffer) -> bool:
+    def _restore(self) -> bool:
+        net, target, opt, buf = self.net, self.target, self.opt, self.buf
         ckpt = self.run.latest_checkpoint()
         if ckpt is None:
             return False
@@ -279,32 +267,30 @@ class Trainer:
         cfg = self.cfg
         self.run.prepare(cfg, self.resume)
         t0 = time.perf_counter()
-        sources = self._datasets()
-        net, target, opt = self._build()
-        buf, prefill_report = self._build_buffer(sources)
-        resumed = self.resume and self._restore(net, target, opt, buf)
+        prefill_report = self._build_buffer(prepare_datasets(cfg, self.progress))
+        resumed = self.resume and self._restore()
         if self.resume and not resumed:
             self.run.reset_metrics()  # killed before its first checkpoint: it starts over
         if cfg.init and not resumed:
-            self._load_init(net, target)
+            self._load_init()
         # wall_s counts on from the checkpoint's: monotone across resumes (time lost to a kill after the
         # last checkpoint is not counted, as its metrics rows are dropped too).
         self._wall0 = self.state.wall_s - t0
         if self.state.phase == "pretrain":
-            self._pretrain(net, target, opt, buf)
+            self._pretrain()
             if cfg.eval.every > 0 and cfg.online.episodes > 0:
-                self._log_eval_point(net, test=True)  # the curve's first point: before online
+                self._log_eval_point(test=True)  # the curve's first point: before online
             self.state.phase = "online"
-            self._checkpoint(net, target, opt, buf)
+            self._checkpoint()
         if self.state.phase == "online":
             if cfg.online.episodes > self.state.episode:
-                self._online(net, target, opt, buf)
+                self._online()
             if cfg.eval.valid_episodes > 0 and self._scored_updates != self.state.updates:
                 # Updates after the last evaluation made a network no evaluation has seen: the last one.
-                self._log_eval_point(net, test=False)
+                self._log_eval_point(test=False)
             self.state.phase = "done"
-            self._checkpoint(net, target, opt, buf)
-        result = self._final_eval(net)
+            self._checkpoint()
+        result = self._final_eval()
         result.update(
             prefill=prefill_report,
             resumed=resumed,
@@ -314,23 +300,23 @@ class Trainer:
         self.run.write_json("eval_info.json", result)
         return result
 
-    def _pretrain(self, net, target, opt, buf) -> None:
+    def _pretrain(self) -> None:
         from tqdm import tqdm
 
         cfg = self.cfg
         total = cfg.pretrain.updates
         if total <= 0:
             return
-        if len(buf) == 0:
+        if len(self.buf) == 0:
             raise PixeldsError("pretrain.updates > 0 but the buffer is empty: list datasets to pre-fill from")
         bar = tqdm(
             total=total, initial=self.state.pretrain_updates, desc="pretrain", disable=not self.progress
         )
         log_every = max(1, min(100, total // 20))
-        net.train()
+        self.net.train()
         while self.state.pretrain_updates < total:
-            set_lr(opt, pretrain_lr(cfg, self.state.pretrain_updates))
-            self._loss_log.append(self._update(net, target, opt, buf, self.pre_algo))
+            set_lr(self.opt, pretrain_lr(cfg, self.state.pretrain_updates))
+            self._loss_log.append(self._update(self.pre_algo))
             self.state.pretrain_updates += 1
             bar.update(1)
             if self.state.pretrain_updates % log_every == 0 or self.state.pretrain_updates == total:
@@ -348,18 +334,19 @@ class Trainer:
                 )
             every = cfg.pretrain.checkpoint_every
             if every > 0 and self.state.pretrain_updates % every == 0 and self.state.pretrain_updates < total:
-                self._checkpoint(net, target, opt, buf)  # the one at the end follows in train()
+                self._checkpoint()  # the one at the end follows in train()
         bar.close()
-        set_lr(opt, online_lr(cfg, self.state.episode))
+        set_lr(self.opt, online_lr(cfg, self.state.episode))
 
-    def _online(self, net, target, opt, buf) -> None:
+    def _online(self) -> None:
         from tqdm import tqdm
 
         cfg, on = self.cfg, self.cfg.online
         if on.seed_start + on.episodes > EVAL_SEED_START:
             raise PixeldsError("online.seed_start: training episodes would use evaluation seeds")
         n_envs = max(1, on.workers)
-        pool = EnvPool(cfg.task, dict(cfg.env), on.workers)
+        net = self.net
+        pool = EnvPool(cfg.task, cfg.env.overrides(), on.workers)
         bar = tqdm(
             total=on.episodes, initial=self.state.episode, desc="online", unit="ep", disable=not self.progress
         )
@@ -412,23 +399,23 @@ class Trainer:
                     ep["rewards"].append(float(r))
                     ep["expert"].append(bool(e))
                     if term or trunc:
-                        row = self._finish_episode(buf, episodes.pop(i), bool(term), eps, successes)
+                        row = self._finish_episode(episodes.pop(i), bool(term), eps, successes)
                         idle.append(i)
                         bar.update(1)
                         bar.set_postfix(
                             success=f"{np.mean(successes[-50:]):.2f}", eps=f"{eps:.2f}", refresh=False
                         )
-                        self._log_eval_and_checkpoint(row, net, target, opt, buf)
+                        self._log_eval_and_checkpoint(row)
                 pending_updates += on.updates_per_step * len(active)
-                set_lr(opt, online_lr(cfg, self.state.episode))
-                while pending_updates >= 1 and len(buf) > 0:
-                    self._loss_log.append(self._update(net, target, opt, buf, self.algo, online=True))
+                set_lr(self.opt, online_lr(cfg, self.state.episode))
+                while pending_updates >= 1 and len(self.buf) > 0:
+                    self._loss_log.append(self._update(self.algo, online=True))
                     pending_updates -= 1
         finally:
             pool.close()
             bar.close()
 
-    def _finish_episode(self, buf, ep: dict, terminal: bool, eps: float, successes: list) -> dict:
+    def _finish_episode(self, ep: dict, terminal: bool, eps: float, successes: list) -> dict:
         """Store a finished episode in the buffer; its metrics row."""
         on = self.cfg.online
         infos = ep["info"]
@@ -446,7 +433,7 @@ class Trainer:
         )
         extra = self._copies(episode) if self.cfg.augment.online and self.cfg.augment.copies > 0 else []
         for copy_or_original in (episode, *extra):
-            buf.add_episode(**vars(copy_or_original))
+            self.buf.add_episode(**vars(copy_or_original))
         success = bool(infos[-1]["success"])
         successes.append(success)
         self.state.episode += 1
@@ -465,22 +452,22 @@ class Trainer:
         }
         return row
 
-    def _log_eval_and_checkpoint(self, row: dict, net, target, opt, buf) -> None:
+    def _log_eval_and_checkpoint(self, row: dict) -> None:
         cfg, s = self.cfg, self.state
         if cfg.eval.every > 0 and s.episode % cfg.eval.every == 0:
-            summary = self.evaluate(net, cfg.eval.episodes)
+            summary = self.evaluate(self.net, cfg.eval.episodes)
             row.update(eval_success=summary["pc_success"] / 100.0, eval_episodes=summary["n_episodes"])
-            self._score_for_selection(net, row)
+            self._score_for_selection(row)
         self.run.append_metrics(row)
         if cfg.checkpoint_every > 0 and s.episode % cfg.checkpoint_every == 0:
-            self._checkpoint(net, target, opt, buf)
+            self._checkpoint()
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, net, episodes: int, policy=None, seed_start: int | None = None) -> dict:
         """Greedy ``net`` (or ``policy``) on ``episodes`` seeds from ``seed_start`` (default: test seeds)."""
         import pixelds
 
-        env = pixelds.make(self.cfg.task, **self.cfg.env)
+        env = pixelds.make(self.cfg.task, **self.cfg.env.overrides())
         net.eval()
         start = self.cfg.eval.seed_start if seed_start is None else seed_start
         try:
@@ -491,22 +478,23 @@ class Trainer:
             net.train()
             env.close()
 
-    def _log_eval_point(self, net, test: bool) -> None:
+    def _log_eval_point(self, test: bool) -> None:
         """A metrics row outside an episode: test-seed success (``test``) and the selection score."""
         s = self.state
         row: dict = {"phase": "eval", "episode": s.episode, "env_steps": s.env_steps, "updates": s.updates}
         if test:
-            summary = self.evaluate(net, self.cfg.eval.episodes)
+            summary = self.evaluate(self.net, self.cfg.eval.episodes)
             row.update(eval_success=summary["pc_success"] / 100, eval_episodes=summary["n_episodes"])
-        self._score_for_selection(net, row)
+        self._score_for_selection(row)
         row["wall_s"] = self._elapsed()
         self.run.append_metrics(row)
 
-    def _score_for_selection(self, net, row: dict) -> None:
-        """Score ``net`` on the selection seeds and keep a copy if it is the best so far (ties: the later)."""
+    def _score_for_selection(self, row: dict) -> None:
+        """Score the network on the selection seeds; keep a copy if the best so far (ties: the later)."""
         ev, s = self.cfg.eval, self.state
         if ev.valid_episodes <= 0:
             return
+        net = self.net
         score = self.evaluate(net, ev.valid_episodes, seed_start=ev.valid_seed_start)["pc_success"] / 100.0
         row["valid_success"] = score
         self._scored_updates = s.updates
@@ -514,11 +502,12 @@ class Trainer:
             s.best_valid, s.best_episode, s.best_updates = score, s.episode, s.updates
             self._best_net = copy.deepcopy(net).eval()
 
-    def _final_eval(self, net) -> dict:
+    def _final_eval(self) -> dict:
         """Test-seed evaluation of the reported network: the best on the selection seeds, else the last."""
         n = self.cfg.eval.final_episodes
         if n <= 0:
             return {"n_episodes": 0}
+        net = self.net
         checkpoint = self.run.latest_checkpoint()
         reported = net if self._best_net is None else self._best_net
         summary = self.evaluate(reported, n)
@@ -539,53 +528,6 @@ class Trainer:
                 "last_checkpoint": str(checkpoint),
             }
         return summary
-
-
-def _generate_command(cfg: TrainConfig, path: str, g) -> str:
-    """The ``pixelds generate`` command equivalent to a recipe's generate section."""
-    env = " ".join(f"{k}={v}" for k, v in sorted(cfg.env.items()))
-    return (
-        f"pixelds generate --task {cfg.task} --episodes {g.episodes} --seed-start {g.seed_start} "
-        f"--workers {g.workers} --out {path}"
-        + (" --keep-failures" if g.keep_failures else "")
-        + (f" --config {env}" if env else "")
-    )
-
-
-def prepare_datasets(cfg: TrainConfig, progress: bool = True) -> list[str]:
-    """The config's dataset sources, generating those that have a ``generate`` section and are missing."""
-    from pixelds.data.generate import generate
-    from pixelds.data.spec import GenerationSpec
-
-    out = []
-    for i, ds in enumerate(cfg.datasets):
-        local = Path(ds.path)
-        if (local / "meta/pixelds.json").is_file():
-            pass
-        elif ds.generate is not None:
-            g = ds.generate
-            spec = GenerationSpec(
-                task=cfg.task,
-                env=dict(cfg.env),
-                seed_start=g.seed_start,
-                keep_failures=g.keep_failures,
-            )
-            generate(
-                spec,
-                g.episodes,
-                local,
-                workers=g.workers,
-                resume=local.exists(),
-                progress=progress,
-                command=_generate_command(cfg, ds.path, g),
-            )
-        elif not (local.exists() or _looks_like_repo_id(ds.path)):
-            raise PixeldsError(
-                f"datasets[{i}].path: {ds.path} does not exist and there is no datasets[{i}].generate "
-                "section to make it"
-            )
-        out.append(ds.path)
-    return out
 
 
 def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict:

@@ -1,7 +1,5 @@
-# Ablation on house_building_3 (README "Ablation"): network x augmentation under behaviour cloning, the same
-# 50 demonstrations (45 for training) and budget (1500 updates, batch 16, lr 1e-3), 100 held-out episodes.
-# The equi_aug arm is recipes/imitation/house_building_3.yaml; the online arms (ADET+Q* vs DAgger from the
-# same BC network) are in results/ablation/house_building_3.md.
+# Ablation on house_building_3: network (equi_unet, unet) x SE(2) copies (9, 0) under behaviour cloning of the same
+# 50 demonstrations, 1500 updates, 100 held-out episodes (results/ablation/house_building_3.md).
 #   pixelds sweep recipes/ablation/house_building_3.yaml threads=1 --seeds 1 --parallel 2 --out results/ablation/house_building_3
 name: ablation-house_building_3
 task: house_building_3

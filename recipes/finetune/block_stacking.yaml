@@ -1,7 +1,7 @@
-# Pretrain-then-finetune on block_stacking: pre-fill the buffer with 50 expert episodes (permanent), pretrain
-# offline with ADET+Q*, then fine-tune online with the live expert guiding exploration.
-# CPU-feasible settings (fast U-Net, 0.25 updates per environment step); sweep over 3 seeds with
-#   pixelds sweep recipes/finetune/block_stacking.yaml
+# Pretrain-then-finetune on block_stacking: 50 expert episodes pre-fill the buffer, offline ADET+Q* on the fast
+# U-Net, then 500 online episodes with expert-guided exploration (results/finetune/block_stacking.md).
+#   pixelds sweep recipes/finetune/block_stacking.yaml threads=1 --parallel 2 --out results/finetune/block_stacking
+#   pixelds plot results/finetune/block_stacking --out results/finetune/block_stacking.png
 name: finetune-block_stacking
 task: block_stacking
 seed: 0

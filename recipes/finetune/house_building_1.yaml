@@ -1,7 +1,7 @@
-# Pretrain-then-finetune on house_building_1: pre-fill the buffer with 50 expert episodes (permanent), pretrain
-# offline with ADET+Q*, then fine-tune online with the live expert guiding exploration.
-# CPU-feasible settings (fast U-Net, 0.25 updates per environment step); sweep over 3 seeds with
-#   pixelds sweep recipes/finetune/house_building_1.yaml
+# Pretrain-then-finetune on house_building_1: 50 expert episodes pre-fill the buffer, offline ADET+Q* on the fast
+# U-Net, then 500 online episodes with expert-guided exploration (results/finetune/house_building_1.md).
+#   pixelds sweep recipes/finetune/house_building_1.yaml threads=1 --parallel 2 --out results/finetune/house_building_1
+#   pixelds plot results/finetune/house_building_1 --out results/finetune/house_building_1.png
 name: finetune-house_building_1
 task: house_building_1
 seed: 0

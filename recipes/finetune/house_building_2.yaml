@@ -1,8 +1,7 @@
-# Pretrain-then-finetune on house_building_2 with what made the house-building tasks learn (README "Measured results"):
-# the rotation-equivariant U-Net, 9 SE(2) copies of each of the 45 training demonstrations (5 of the 50 are
-# the dataset's validation split), behaviour-cloning pretraining, then DAgger online: the learner acts,
-# the live expert labels every visited state, and the map-wide cross-entropy trains on all of them.
+# Pretrain-then-finetune on house_building_2: equi_unet, 9 SE(2) copies of each demonstration, behaviour cloning,
+# then 300 online DAgger episodes (the live expert labels every visited state; results/finetune/house_building_2.md).
 #   pixelds sweep recipes/finetune/house_building_2.yaml threads=1 --parallel 2 --out results/finetune/house_building_2
+#   pixelds plot results/finetune/house_building_2 --out results/finetune/house_building_2.png
 name: finetune-house_building_2
 task: house_building_2
 seed: 0

@@ -1,20 +1,13 @@
-# Pretrain-then-finetune on house_building_4 (results/ablation/house_building_4.md). Behaviour cloning as in
-# recipes/imitation/house_building_4.yaml (equivariant U-Net with a stage head, 49 SE(2) copies of each of
-# the 45 training demonstrations, FiLM after leaky ReLUs, a 500-update warm-up), then DAgger online: the
-# learner acts, the live expert labels every visited state, and the map-wide cross-entropy trains on all
-# of them. Half of every online batch comes from those labelled states (algo.expert_fraction 0.5), each
-# moved by a fresh SE(2) transform (augment.per_batch_online). What DAgger fixes here is the first pick:
-# 'take a cube' and 'the pair stands, take the brick' differ by two cubes one block apart instead of at
-# least 1.8, which 45 scenes do not teach; every online episode brings a new scene with the expert's labels.
-# The held-out success of DAgger's arg-max moves by 20 points between evaluations (92, 92, 92, then 72%
-# on seed 2 with flat losses), so the run keeps the network that does best on 50 selection episodes.
-#   pixelds sweep recipes/finetune/house_building_4.yaml threads=1 --parallel 2 --out results/finetune/house_building_4_49copies
+# Pretrain-then-finetune on house_building_4: equi_unet with the stage head, 49 SE(2) copies, behaviour cloning with a
+# warm-up, 500 online DAgger episodes, reporting the best network on 50 selection seeds (results/finetune/house_building_4.md).
+#   pixelds sweep recipes/finetune/house_building_4.yaml threads=1 --parallel 3 --out results/finetune/house_building_4
+#   pixelds plot results/finetune/house_building_4 --out results/finetune/house_building_4.png
 name: finetune-house_building_4
 task: house_building_4
 seed: 0
 seeds: [0, 1, 2]
 device: cpu
-network: {arch: equi_unet, stage_head: true, film_after_relu: true, leaky_relu: 0.01}
+network: {arch: equi_unet, stage_head: true}
 algo: {name: dagger, lr: 3.0e-4, batch_size: 16, stage_weight: 1.0, expert_fraction: 0.5}
 datasets:
   - path: outputs/datasets/finetune_house_building_4

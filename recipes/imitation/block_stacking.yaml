@@ -1,6 +1,5 @@
-# Pure imitation on block_stacking: behaviour cloning of 50 expert episodes (45 train, 5 valid) with no online phase,
-# on the rotation-equivariant U-Net with 9 SE(2) copies of every demonstration episode. Shows what the
-# demonstrations alone give; recipes/finetune/block_stacking.yaml adds the online phase.
+# Pure imitation on block_stacking: behaviour cloning of 50 expert episodes (45 train, 5 valid), equi_unet with
+# 9 SE(2) copies of each demonstration, no online phase (results/imitation/block_stacking.md).
 #   pixelds sweep recipes/imitation/block_stacking.yaml threads=1 --parallel 2 --out results/imitation/block_stacking
 name: imitation-block_stacking
 task: block_stacking

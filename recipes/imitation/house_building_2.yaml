@@ -1,6 +1,5 @@
-# Pure imitation on house_building_2: behaviour cloning of 50 expert episodes (45 train, 5 valid) with no online phase,
-# on the rotation-equivariant U-Net with 9 SE(2) copies of every demonstration episode. Shows what the
-# demonstrations alone give; recipes/finetune/house_building_2.yaml adds the online phase.
+# Pure imitation on house_building_2: behaviour cloning of 50 expert episodes (45 train, 5 valid), equi_unet with
+# 9 SE(2) copies of each demonstration, no online phase (the BC phase of recipes/finetune/house_building_2.yaml).
 #   pixelds sweep recipes/imitation/house_building_2.yaml threads=1 --parallel 2 --out results/imitation/house_building_2
 name: imitation-house_building_2
 task: house_building_2

@@ -1,7 +1,7 @@
-# Thesis section 4.3 on house_building_3: the seven algorithms of table 5.1 from scratch (no dataset), with the
-# thesis's hyper-parameters (Adam 5e-6, gamma 0.5, batch 32 for DQN variants / 16 for the others,
-# 100k buffer, eps 0.5 -> 0 over 20000 episodes, 5 simulators, 5 seeds) and the proposed network (d).
-# GPU-scale: run with pixelds sweep recipes/thesis/4.3_house_building_3.yaml --parallel K, then pixelds plot.
+# Thesis section 4.3 on house_building_3: the seven algorithms of table 5.1 from scratch with the thesis's hyper-parameters
+# and its proposed network (d), 5 seeds. GPU-scale (10k-25k episodes per run), not run on the project's CPU.
+#   pixelds sweep recipes/thesis/4.3_house_building_3.yaml --parallel K
+#   pixelds plot runs/thesis-4.3-house_building_3 --out runs/thesis-4.3-house_building_3.png
 name: thesis-4.3-house_building_3
 task: house_building_3
 seeds: [0, 1, 2, 3, 4]

@@ -1,5 +1,7 @@
-# Thesis section 4.4 on house_building_3: the four network architectures with DQN+Q*+guided (thesis Fig. 4.4),
-# thesis hyper-parameters. GPU-scale: pixelds sweep recipes/thesis/4.4_house_building_3.yaml --parallel K.
+# Thesis section 4.4 on house_building_3: the four network architectures with DQN+Q*+guided (thesis Fig. 4.4), the thesis's
+# hyper-parameters, 5 seeds. GPU-scale, not run on the project's CPU.
+#   pixelds sweep recipes/thesis/4.4_house_building_3.yaml --parallel K
+#   pixelds plot runs/thesis-4.4-house_building_3 --out runs/thesis-4.4-house_building_3.png
 name: thesis-4.4-house_building_3
 task: house_building_3
 seeds: [0, 1, 2, 3, 4]

@@ -1,13 +1,5 @@
-# Thesis section 4.3 (Fig. 4.2) at CPU scale on block_stacking: the seven algorithms of thesis table 5.1 from
-# scratch (no demonstrations; the live expert only where an algorithm uses it: Q* targets, guidance,
-# labels), then the same seven with the buffer pre-filled from 50 expert episodes (the thesis's future-work
-# mode, variants *_prefill). Thesis settings kept: gamma 0.5, batch 32 for the DQN variants and 16 for the
-# others (the algorithm default), a 100k buffer, epsilon 0.5 -> 0 over the first 60% of the episodes.
-# Chosen for this CPU: the equivariant equi_unet (the fastest network that learns these tasks here: 17 ms
-# per greedy action, 0.28 s per batch-16 update on 2 threads), 1500 episodes, one simulator, and 0.125
-# updates per environment step (about 1,300 updates a run) so that one run takes about half an hour on one
-# core: a sweep of 42 runs is then ~10 core-hours and spans sessions. With so few updates, Adam lr 3e-4
-# (the thesis's 5e-6 was for 10k-25k episodes and an update every step on a GPU).
+# Thesis section 4.3 (Fig. 4.2) at CPU scale on block_stacking: the seven algorithms from scratch and, as *_prefill
+# variants, with 50 expert episodes in the buffer; equi_unet, 1500 episodes (results/thesis_cpu/block_stacking*.md).
 #   pixelds sweep recipes/thesis_cpu/4.3_block_stacking.yaml threads=1 --parallel 2 --out results/thesis_cpu/block_stacking
 #   pixelds plot results/thesis_cpu/block_stacking --metric train --window 100 --out results/thesis_cpu/block_stacking.png
 name: thesis_cpu-4.3-block_stacking

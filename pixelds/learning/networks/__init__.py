@@ -6,12 +6,20 @@ Every architecture is a :class:`PixelQNetwork` holding a pick and a place networ
 * ``q_at(depth, in_hand, holding, actions (B,3) long [row, col, rot]) -> (B,)``
 * ``greedy(depth, in_hand, holding) -> (actions (B,3) long, q (B,))``
 
-Build with ``build_network(NetworkConfig(arch=...))``; save/load with ``save_network``/``load_network``.
+Build with ``build_network(network_config(arch, ...))``; save/load with ``save_network``/``load_network``.
 """
 
 from .base import PixelQNetwork, PrimitiveQNet, argmax_actions, autocast, compile_network
 from .checkpoint import load_network, load_weights, read_checkpoint_config, save_network
-from .config import ARCHITECTURES, FCN_ARCHITECTURES, NetworkConfig
+from .config import (
+    ARCHITECTURES,
+    FCN_ARCHITECTURES,
+    EquiUNetConfig,
+    FCNConfig,
+    NetworkConfig,
+    UNetConfig,
+    network_config,
+)
 from .equi_unet import EquiUNetQNetwork
 from .factory import REGISTRY, build_network
 from .fcn import FCNQNetwork
@@ -20,13 +28,16 @@ from .unet import UNetQNetwork
 
 __all__ = [
     "ARCHITECTURES",
+    "EquiUNetConfig",
     "EquiUNetQNetwork",
+    "FCNConfig",
     "FCN_ARCHITECTURES",
     "REGISTRY",
     "FCNQNetwork",
     "NetworkConfig",
     "PixelQNetwork",
     "PrimitiveQNet",
+    "UNetConfig",
     "UNetQNetwork",
     "argmax_actions",
     "autocast",
@@ -34,6 +45,7 @@ __all__ = [
     "compile_network",
     "load_network",
     "load_weights",
+    "network_config",
     "padded_size",
     "read_checkpoint_config",
     "rotate_batch",

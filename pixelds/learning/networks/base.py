@@ -136,7 +136,7 @@ class PixelQNetwork(nn.Module):
         return depth, in_hand, holding.reshape(-1).to(device=depth.device) != 0
 
     def _check_stage_head(self) -> None:
-        if not self.config.stage_head:
+        if not getattr(self.config, "stage_head", False):
             raise ValueError(f"this {self.arch} network has no stage head (network.stage_head: true)")
 
     def _route(

@@ -1,13 +1,16 @@
 """Checkpoint folders: ``model.safetensors`` (weights) + ``config.json`` (what the weights are).
 
 A checkpoint must say what it is, so loading never guesses: ``config.json`` holds a format tag and
-version, the architecture and the full :class:`NetworkConfig`. Every way a checkpoint can fail to fit
+version, the architecture and the full :class:`NetworkConfig`. Version 1 configs (one flat config for
+every architecture, the equivariant U-Net's activations as switches) are read into the current classes
+so that an old network computes what it computed when saved. Every way a checkpoint can fail to fit
 (missing files, unknown format, another architecture than expected, missing/unexpected/mis-shaped
 tensors) raises a one-line ``ValueError`` that says which.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -16,11 +19,11 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from .base import PixelQNetwork
-from .config import NetworkConfig
+from .config import CONFIG_CLASSES, NetworkConfig
 from .factory import build_network
 
 FORMAT = "pixelds.qnetwork"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "config.json"
 
@@ -56,12 +59,12 @@ def read_checkpoint_config(path: str | Path) -> NetworkConfig:
         raise ValueError(f"{cfg_path}: invalid JSON ({err})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise ValueError(f"{cfg_path}: not a {FORMAT} checkpoint")
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise ValueError(
-            f"{cfg_path}: format_version {meta.get('format_version')!r}, this pixelds reads {FORMAT_VERSION}"
-        )
+    version = meta.get("format_version")
+    if version not in (1, FORMAT_VERSION):
+        raise ValueError(f"{cfg_path}: format_version {version!r}, this pixelds reads 1 and {FORMAT_VERSION}")
     try:
-        config = NetworkConfig.from_dict(meta.get("config"))
+        data = meta.get("config")
+        config = NetworkConfig.from_dict(upgrade_v1_config(data) if version == 1 else data)
     except ValueError as err:
         raise ValueError(f"{cfg_path}: {err}") from None
     if meta.get("arch") != config.arch:
@@ -69,6 +72,38 @@ def read_checkpoint_config(path: str | Path) -> NetworkConfig:
             f"{cfg_path}: 'arch' {meta.get('arch')!r} disagrees with config arch {config.arch!r}"
         )
     return config
+
+
+def upgrade_v1_config(data: Any) -> dict[str, Any]:
+    """A format-1 network config as the current config of the same network.
+
+    Format 1 stored every architecture's fields in one flat config; the ones another architecture has
+    had no effect and are dropped. The equivariant U-Net's ``film_after_relu`` / ``leaky_relu`` pair is
+    either the current design (True, 0.01) or the original one (False, 0: ``v1_activations``);
+    ``head_scale`` only scaled the initial weights, so the saved weights already hold it.
+    """
+    if not isinstance(data, dict) or not isinstance(data.get("arch"), str):
+        raise ValueError("format 1 config must be a mapping with an 'arch'")
+    data = dict(data)
+    film_after = data.pop("film_after_relu", False)
+    leak = data.pop("leaky_relu", 0.0)
+    data.pop("head_scale", None)
+    if data.pop("context_cnn", 0):
+        raise ValueError(
+            "this checkpoint needs network.context_cnn (a scene CNN in the context), now removed"
+        )
+    if data["arch"] == "equi_unet":
+        if (film_after, leak) not in ((True, 0.01), (False, 0.0)):
+            raise ValueError(
+                f"film_after_relu={film_after} with leaky_relu={leak} was an ablation that is no longer "
+                "supported (supported: true with 0.01, or false with 0)"
+            )
+        data["v1_activations"] = not film_after
+    cls = CONFIG_CLASSES.get(data["arch"])
+    if cls is None:
+        return data  # from_dict names the unknown architecture
+    known = {f.name for f in dataclasses.fields(cls)}
+    return {k: v for k, v in data.items() if k in known}
 
 
 def load_network(

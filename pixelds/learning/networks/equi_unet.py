@@ -16,10 +16,11 @@ Group and fields (library: e2cnn, which builds the steerable filter bases; see t
 * Exact to float error for rotations by 90 degrees (the pixel grid maps onto itself; the input is padded
   symmetrically to a multiple of 2^depth so every max pool and upsample maps blocks onto blocks);
   approximate for the other multiples of pi / R, which pixels cannot represent exactly.
+* Activations are leaky ReLUs (slope 0.01), and each decoder level applies FiLM after its activation:
+  a FiLM shift before it can drive a whole level below zero, where the map goes flat and no gradient
+  reaches it again; the leak keeps a unit that went negative trainable.
 * Optional stage head (``stage_head``): a linear map from the invariant context to tau*, trained as an
   auxiliary loss, so the context has to carry how far the task has come (not only what is where).
-* Optional scene context (``context_cnn``): a small plain CNN over the whole heightmap, run on its four
-  quarter turns and averaged, so its features are exactly invariant to them; they join the context.
 * Conditioning stays invariant: the in-hand image is taken in the gripper frame, so rotating scene and
   pick together leaves it unchanged; it is embedded by a plain CNN. Global context is the bottleneck
   pooled over space and over each field's group channels. Both drive FiLM with one scale and shift per
@@ -41,9 +42,11 @@ import torch.nn.functional as F
 from torch import nn
 
 from .base import PixelQNetwork, PrimitiveQNet
-from .config import NetworkConfig
+from .config import EquiUNetConfig
 from .rotation import pad_amounts
 from .unet import IN_HAND_EMBED, InHandEmbedding, film_conditioning
+
+LEAK = 0.01  # negative slope of every activation
 
 
 def _e2cnn():
@@ -135,7 +138,7 @@ class SteerableConv(nn.Module):
 class EquiUNetPrimitive(PrimitiveQNet):
     """One primitive's equivariant U-Net: (n, H, W) normalised heights -> (n, R, H, W) Q maps."""
 
-    def __init__(self, config: NetworkConfig, use_in_hand: bool) -> None:
+    def __init__(self, config: EquiUNetConfig, use_in_hand: bool) -> None:
         super().__init__(config, use_in_hand)
         gspaces, enn = _e2cnn()
         r, depth = config.num_rotations, config.unet_depth
@@ -168,12 +171,7 @@ class EquiUNetPrimitive(PrimitiveQNet):
         )
         self.film_fields = [fields[depth], *reversed(fields[:depth])]
         self.in_hand = InHandEmbedding(config.in_hand_size) if use_in_hand else None
-        self.scene = SceneContext(config.context_cnn) if config.context_cnn else None
-        cond_in = (
-            2 * fields[depth]
-            + (IN_HAND_EMBED if use_in_hand else 0)
-            + (self.scene.features if self.scene is not None else 0)
-        )
+        cond_in = 2 * fields[depth] + (IN_HAND_EMBED if use_in_hand else 0)
         self.cond = film_conditioning(cond_in, sum(self.film_fields))
         # Invariant like the context it reads, so the prediction is the same for every rotation of the scene.
         self.stage = nn.Linear(cond_in, 1) if config.stage_head else None
@@ -181,15 +179,12 @@ class EquiUNetPrimitive(PrimitiveQNet):
         self.head = SteerableConv(regular(fields[0]), enn.FieldType(gspace, head_type), 3)
         with torch.no_grad():
             self.cond[-1].weight.mul_(0.1)  # near-identity FiLM at the start, as in ``unet``
-            if config.head_scale != 1.0:
-                self.head.conv.weights.mul_(config.head_scale)
-                if self.head.conv.bias is not None:
-                    self.head.conv.bias.mul_(config.head_scale)
 
     def _act(self, x: torch.Tensor) -> torch.Tensor:
-        # Pointwise, so equivariant on regular fields; a leak keeps a unit that went negative trainable.
-        slope = self.config.leaky_relu
-        return F.leaky_relu(x, slope, inplace=True) if slope else F.relu(x, inplace=True)
+        # Pointwise, so equivariant on regular fields.
+        if self.config.v1_activations:
+            return F.relu(x, inplace=True)
+        return F.leaky_relu(x, LEAK, inplace=True)
 
     def forward(
         self,
@@ -211,8 +206,6 @@ class EquiUNetPrimitive(PrimitiveQNet):
         g = self.group_order
         pooled = torch.cat([x.mean(dim=(2, 3)), x.amax(dim=(2, 3))], dim=1)
         context = [pooled.reshape(n, -1, g).amax(dim=2)]
-        if self.scene is not None:
-            context.append(self.scene(depth))
         if self.in_hand is not None:
             if in_hand is None:
                 raise ValueError("the place network needs the in-hand image")
@@ -223,10 +216,10 @@ class EquiUNetPrimitive(PrimitiveQNet):
         for conv, skip, film in zip(self.up, reversed(skips[:-1]), films[1:], strict=True):
             x = F.interpolate(x, scale_factor=2.0, mode="nearest")
             x = conv(torch.cat([x, skip], dim=1))
-            if self.config.film_after_relu:
-                x = _field_film(self._act(x), film, g)
-            else:
+            if self.config.v1_activations:
                 x = self._act(_field_film(x, film, g))
+            else:
+                x = _field_film(self._act(x), film, g)
         out = self.head(x)[:, :, before : before + h, before : before + w]
         if self.config.dueling:
             adv, value = out[:, :-1], out[:, -1:]
@@ -236,36 +229,6 @@ class EquiUNetPrimitive(PrimitiveQNet):
         if with_stage:
             return out, self.stage(context).squeeze(1)
         return out
-
-
-class SceneContext(nn.Module):
-    """Heightmap (n, H, W) -> (n, 8c) features invariant to quarter turns of the scene.
-
-    Four stride-2 3x3 convs (c, 2c, 4c, 4c channels; about 3.5% of the U-Net's FLOPs per turn at
-    c = 16), global mean and max pooling, averaged over the four turns of the input: any quarter turn
-    of the scene permutes those four, so the average does not change (to float error).
-    """
-
-    def __init__(self, channels: int) -> None:
-        super().__init__()
-        c = channels
-        widths = [1, c, 2 * c, 4 * c, 4 * c]
-        layers: list[nn.Module] = []
-        for cin, cout in zip(widths[:-1], widths[1:], strict=True):
-            layers += [nn.Conv2d(cin, cout, 3, stride=2, padding=1), nn.ReLU(inplace=True)]
-        self.convs = nn.Sequential(*layers)
-        for module in self.convs:
-            if isinstance(module, nn.Conv2d):
-                nn.init.kaiming_normal_(module.weight, nonlinearity="relu")
-                nn.init.zeros_(module.bias)
-        self.features = 2 * widths[-1]
-
-    def forward(self, depth: torch.Tensor) -> torch.Tensor:
-        n = depth.shape[0]
-        turns = torch.cat([torch.rot90(depth, k, (1, 2)) for k in range(4)]).unsqueeze(1)
-        x = self.convs(turns)
-        pooled = torch.cat([x.mean(dim=(2, 3)), x.amax(dim=(2, 3))], dim=1)
-        return pooled.reshape(4, n, -1).mean(dim=0)
 
 
 def _field_film(x: torch.Tensor, params: torch.Tensor, group_order: int) -> torch.Tensor:
@@ -279,7 +242,7 @@ def _field_film(x: torch.Tensor, params: torch.Tensor, group_order: int) -> torc
 class EquiUNetQNetwork(PixelQNetwork):
     """Pick and place equivariant U-Nets (the pick net gets global context only, never the in-hand image)."""
 
-    def __init__(self, config: NetworkConfig) -> None:
+    def __init__(self, config: EquiUNetConfig) -> None:
         super().__init__(
             config,
             EquiUNetPrimitive(config, use_in_hand=False),

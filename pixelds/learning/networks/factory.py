@@ -12,7 +12,7 @@ from .fcn import FCNQNetwork
 from .unet import UNetQNetwork
 
 # arch name -> class building the pick/place pair from a NetworkConfig
-REGISTRY: dict[str, Callable[[NetworkConfig], PixelQNetwork]] = {
+REGISTRY: dict[str, Callable[[Any], PixelQNetwork]] = {
     "fcn_inhand": FCNQNetwork,
     "fcn_inhand_global": FCNQNetwork,
     "fcn_dynamic": FCNQNetwork,

@@ -22,7 +22,7 @@ from torch import nn
 
 from .base import PixelQNetwork, PrimitiveQNet
 from .components import DynamicFilterHead, ExpandedFeatureHead, InHandEncoder, SceneEncoder, in_hand_features
-from .config import NetworkConfig
+from .config import FCNConfig
 from .rotation import pad_amounts, padded_size, rotate_batch, rotation_angles
 
 # arch -> (head kind, input pyramid)
@@ -37,7 +37,7 @@ _FCN_LAYOUT: dict[str, tuple[str, bool]] = {
 class FCNPrimitive(PrimitiveQNet):
     """One primitive's network: rotate padded input, encode, head, rotate back, crop."""
 
-    def __init__(self, config: NetworkConfig, use_in_hand: bool) -> None:
+    def __init__(self, config: FCNConfig, use_in_hand: bool) -> None:
         super().__init__(config, use_in_hand)
         head_kind, pyramid = _FCN_LAYOUT[config.arch]
         self.padded = padded_size(config.pixels)
@@ -88,7 +88,7 @@ class FCNPrimitive(PrimitiveQNet):
 class FCNQNetwork(PixelQNetwork):
     """Pick and place FCNs of one of the four thesis architectures."""
 
-    def __init__(self, config: NetworkConfig) -> None:
+    def __init__(self, config: FCNConfig) -> None:
         if config.arch not in _FCN_LAYOUT:
             raise ValueError(f"FCNQNetwork: {config.arch!r} is not an FCN architecture")
         super().__init__(

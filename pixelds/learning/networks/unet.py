@@ -25,7 +25,7 @@ from torch import nn
 
 from .base import PixelQNetwork, PrimitiveQNet
 from .components import init_relu_
-from .config import NetworkConfig
+from .config import UNetConfig
 from .rotation import pad_amounts
 
 IN_HAND_EMBED = 64
@@ -70,7 +70,7 @@ def film_conditioning(context: int, films: int) -> nn.Sequential:
 class UNetPrimitive(PrimitiveQNet):
     """One primitive's U-Net: (n, H, W) normalised heights -> (n, R, H, W) Q maps in one pass."""
 
-    def __init__(self, config: NetworkConfig, use_in_hand: bool) -> None:
+    def __init__(self, config: UNetConfig, use_in_hand: bool) -> None:
         super().__init__(config, use_in_hand)
         c, depth, r = config.unet_channels, config.unet_depth, config.num_rotations
         unit = 2**depth
@@ -133,7 +133,7 @@ def _film(x: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
 class UNetQNetwork(PixelQNetwork):
     """Pick and place U-Nets (the pick net gets global context only, never the in-hand image)."""
 
-    def __init__(self, config: NetworkConfig) -> None:
+    def __init__(self, config: UNetConfig) -> None:
         super().__init__(
             config, UNetPrimitive(config, use_in_hand=False), UNetPrimitive(config, use_in_hand=True)
         )

@@ -1,7 +1,7 @@
-# Pretrain-then-finetune on house_building_3: pre-fill the buffer with 50 expert episodes (permanent), pretrain
-# offline with ADET+Q*, then fine-tune online with the live expert guiding exploration.
-# CPU-feasible settings (fast U-Net, 0.25 updates per environment step); sweep over 3 seeds with
-#   pixelds sweep recipes/finetune/house_building_3.yaml
+# Archived: the first house_building_3 recipe (recipes/finetune/house_building_3.yaml at commit 7c4e497), kept
+# as the config of results/archive/finetune_unet/house_building_3.md and of the old-recipe arm of
+# results/archive/ablation/house_building_3_online.md; superseded by recipes/finetune/house_building_3.yaml.
+#   pixelds train results/archive/finetune_unet/house_building_3.yaml --out runs/finetune_unet_hb3
 name: finetune-house_building_3
 task: house_building_3
 seed: 0

@@ -1,0 +1,103 @@
+"""Checkpoint format 2 and the format-1 checkpoints saved before it (tests/data/checkpoints_v1, written
+by the format-1 code with the Q maps it computed on a fixed batch)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from pixelds.learning.config import TrainConfig
+from pixelds.learning.networks import (
+    EquiUNetConfig,
+    FCNConfig,
+    UNetConfig,
+    load_network,
+    network_config,
+    read_checkpoint_config,
+    save_network,
+)
+from pixelds.typed_config import ConfigError, from_dict, to_dict
+
+V1 = Path(__file__).parent / "data" / "checkpoints_v1"
+
+
+@pytest.fixture(scope="module")
+def expected():
+    with np.load(V1 / "expected_q.npz") as z:
+        return {k: torch.from_numpy(z[k]) for k in z.files}
+
+
+@pytest.mark.parametrize("name", ["equi_unet_relu", "equi_unet_leaky", "unet", "fcn_inhand"])
+def test_format_1_checkpoints_load_and_compute_what_they_computed(name, expected):
+    net = load_network(V1 / name).eval()
+    with torch.no_grad():
+        q = net.q_all(expected["depth"], expected["in_hand"], expected["holding"])
+    assert torch.allclose(q, expected[f"q_{name}"], atol=1e-5, rtol=1e-4)
+
+
+def test_format_1_activations_map_onto_the_current_config():
+    relu = read_checkpoint_config(V1 / "equi_unet_relu")
+    leaky = read_checkpoint_config(V1 / "equi_unet_leaky")
+    assert isinstance(relu, EquiUNetConfig) and relu.v1_activations and not relu.stage_head
+    assert isinstance(leaky, EquiUNetConfig) and not leaky.v1_activations and leaky.stage_head
+    assert isinstance(read_checkpoint_config(V1 / "unet"), UNetConfig)
+    assert isinstance(read_checkpoint_config(V1 / "fcn_inhand"), FCNConfig)
+
+
+def test_the_current_network_differs_from_the_format_1_one(expected):
+    """The activation change is real: the same weights under the current design compute other maps."""
+    v1 = load_network(V1 / "equi_unet_relu").eval()
+    current = type(v1)(v1.config.replace(v1_activations=False))
+    current.load_state_dict(v1.state_dict())
+    with torch.no_grad():
+        q = current.eval().q_all(expected["depth"], expected["in_hand"], expected["holding"])
+    assert not torch.allclose(q, expected["q_equi_unet_relu"], atol=1e-3)
+
+
+def test_a_reloaded_format_1_network_saves_as_format_2_with_the_same_meaning(tmp_path, expected):
+    net = load_network(V1 / "equi_unet_relu").eval()
+    folder = save_network(net, tmp_path / "again")
+    meta = json.loads((folder / "config.json").read_text())
+    assert meta["format_version"] == 2 and meta["config"]["v1_activations"] is True
+    with torch.no_grad():
+        q = load_network(folder).eval().q_all(expected["depth"], expected["in_hand"], expected["holding"])
+    assert torch.allclose(q, expected["q_equi_unet_relu"], atol=1e-5, rtol=1e-4)
+
+
+def test_format_1_ablation_options_are_refused_with_a_reason(tmp_path):
+    for change, match in (
+        ({"context_cnn": 16}, "context_cnn"),
+        ({"film_after_relu": True, "leaky_relu": 0.0}, "no longer supported"),
+    ):
+        folder = shutil.copytree(V1 / "equi_unet_relu", tmp_path / f"c{len(change)}{match[:3]}")
+        meta = json.loads((folder / "config.json").read_text())
+        meta["config"].update(change)
+        (folder / "config.json").write_text(json.dumps(meta))
+        with pytest.raises(ValueError, match=match):
+            load_network(folder)
+
+
+def test_one_config_class_per_architecture_rejects_the_others_keys():
+    assert isinstance(network_config("fcn_dynamic"), FCNConfig)
+    with pytest.raises(ValueError, match="network.unet_channels: unknown key"):
+        network_config("fcn_dynamic", unet_channels=8)
+    with pytest.raises(ValueError, match="network.rotation_mode: unknown key"):
+        network_config("unet", rotation_mode="loop")
+    with pytest.raises(ValueError, match="multiple of 2 \\* num_rotations"):
+        network_config("equi_unet", unet_channels=24)
+
+
+def test_the_recipe_network_takes_the_env_action_space_and_only_from_there():
+    cfg = from_dict(TrainConfig, {"env": {"pixels": 64, "num_rotations": 4}, "network": {"arch": "unet"}})
+    assert (cfg.network.pixels, cfg.network.num_rotations, cfg.network.in_hand_size) == (64, 4, 24)
+    assert "pixels" not in to_dict(cfg)["network"]
+    assert from_dict(TrainConfig, to_dict(cfg)) == cfg  # what a run folder stores reads back the same
+    with pytest.raises(ConfigError, match="network.pixels: set env.pixels"):
+        from_dict(TrainConfig, {"network": {"arch": "unet", "pixels": 64}})
+    with pytest.raises(ConfigError, match="env.pixels: expected an integer"):
+        from_dict(TrainConfig, {"env": {"pixels": "64"}})
