@@ -101,3 +101,13 @@ def test_the_recipe_network_takes_the_env_action_space_and_only_from_there():
         from_dict(TrainConfig, {"network": {"arch": "unet", "pixels": 64}})
     with pytest.raises(ConfigError, match="env.pixels: expected an integer"):
         from_dict(TrainConfig, {"env": {"pixels": "64"}})
+
+
+def test_weights_load_only_into_a_network_with_the_same_activations():
+    from pixelds.learning.networks import build_network, load_weights
+
+    current = build_network(read_checkpoint_config(V1 / "equi_unet_relu").replace(v1_activations=False))
+    with pytest.raises(ValueError, match="set network.v1_activations: true"):
+        load_weights(current, V1 / "equi_unet_relu")
+    v1 = build_network(read_checkpoint_config(V1 / "equi_unet_relu"))
+    assert load_weights(v1, V1 / "equi_unet_relu") is v1

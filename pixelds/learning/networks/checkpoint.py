@@ -129,6 +129,13 @@ def load_weights(net: PixelQNetwork, path: str | Path) -> PixelQNetwork:
         raise ValueError(
             f"{folder}: checkpoint holds architecture {config.arch!r}, network is {net.config.arch!r}"
         )
+    saved, own_v1 = getattr(config, "v1_activations", False), getattr(net.config, "v1_activations", False)
+    if saved != own_v1:
+        raise ValueError(
+            f"{folder}: the checkpoint's network {'uses' if saved else 'does not use'} format-1 activations "
+            f"and this one {'does' if own_v1 else 'does not'}: the same weights would compute another "
+            f"function (set network.v1_activations: {str(saved).lower()})"
+        )
     weights = folder / WEIGHTS_FILE
     if not weights.is_file():
         raise ValueError(f"{folder}: missing {WEIGHTS_FILE}")
