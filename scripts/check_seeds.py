@@ -65,7 +65,7 @@ def main() -> int:
     p.add_argument("--seeds", nargs="+", type=int, default=list(range(10)))
     p.add_argument("--algo", default="bc", help="an algorithm with a cross-entropy term (bc, adet...)")
     p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (the imitation recipes' 1e-3)")
-    p.add_argument("--updates", type=int, default=200)
+    p.add_argument("--updates", type=int, default=100)
     p.add_argument("--episodes", type=int, default=10, help="expert episodes in each task's dataset")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--max-fraction", type=float, default=0.7, help="pass: final CE below this x uniform")

@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from pixelds.cli.main import main
-from pixelds.data.card import (
+from pixelds.data.cards.card import (
     TEMPLATES_DIR,
     TemplateError,
     build_values,
@@ -66,7 +66,7 @@ def _int(s: str) -> int:
 
 
 def _episodes_from_parquet(root: Path) -> tuple[list[int], list[int]]:
-    """Actions per episode and tau* at reset, read independently of pixelds.data.card."""
+    """Actions per episode and tau* at reset, read independently of pixelds.data.cards.card."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     ds = LeRobotDataset("local/block_stacking", root=root)

@@ -20,7 +20,7 @@ from huggingface_hub.utils._paths import DEFAULT_IGNORE_PATTERNS
 
 from pixelds.cli.main import main
 from pixelds.data import lerobot_compat as compat
-from pixelds.data.card import card_marker
+from pixelds.data.cards.card import card_marker
 from pixelds.data.generate import generate
 from pixelds.data.hub import plan_upload, push_dataset
 from pixelds.data.spec import GenerationSpec

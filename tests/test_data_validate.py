@@ -18,7 +18,7 @@ from pixelds.data import merge as merge_module
 from pixelds.data.features import episode_digest
 from pixelds.data.generate import generate
 from pixelds.data.spec import GenerationSpec
-from pixelds.data.validate import CHECKS, iter_episode_frames, schema_shapes, validate
+from pixelds.data.validation import CHECKS, iter_episode_frames, schema_shapes, validate
 from pixelds.env.seeds import EVAL_SEED_START
 
 SPEC = GenerationSpec(task="block_stacking", env={"num_cubes": 3}, seed_start=1005)

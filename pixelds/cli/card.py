@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 
-from pixelds.data.card import DEFAULT_LICENSE
+from pixelds.data.cards.card import DEFAULT_LICENSE
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -29,7 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pixelds.data.card import write_card
+    from pixelds.data.cards.card import write_card
     from pixelds.data.hub import check_repo_id
 
     if args.repo_id is not None:

@@ -17,6 +17,7 @@ COMMANDS = {
     "export-hdf5": "Export a dataset to HDF5 in the robomimic layout.",
     "card": "Render the dataset card (README.md + preview.png) into a dataset folder.",
     "push": "Publish a dataset with its card to the Hugging Face Hub.",
+    "recipes": "List the recipes that ship with pixelds (pixelds train NAME runs one).",
     "train": "Train from a recipe: pre-fill, pretrain offline, fine-tune online, evaluate.",
     "eval": "Evaluate a trained network on held-out seeds (or offline against a dataset).",
     "sweep": "Run a recipe over seeds and variants, locally in parallel or on Ray.",

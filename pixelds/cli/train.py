@@ -1,7 +1,9 @@
 """Train from a recipe: pre-fill from datasets (generating them if needed), pretrain offline, fine-tune
 online, evaluate on held-out seeds. Dotted overrides change any recipe key, e.g.
 
-    pixelds train recipes/quickstart.yaml algo.lr=1e-4 online.episodes=500
+    pixelds train quickstart algo.lr=1e-4 online.episodes=500
+
+RECIPE is a YAML file or the name of a packaged recipe (``pixelds recipes`` lists them).
 
 The resolved recipe is saved as RUN/config.yaml; after a kill, rerun the same command with --resume."""
 
@@ -12,7 +14,7 @@ from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("recipe", help="YAML recipe (see recipes/)")
+    p.add_argument("recipe", help="YAML recipe file, or a packaged recipe's name (pixelds recipes)")
     p.add_argument("overrides", nargs="*", metavar="KEY.PATH=VALUE", help="recipe overrides")
     p.add_argument("--out", default=None, help="run folder (default: runs/NAME)")
     p.add_argument("--variant", default=None, help="run this variant of the recipe (see its variants:)")

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from pixelds.data.validate import CHECKS
+from pixelds.data.validation import CHECKS
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -27,7 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the report; the exit status (0 valid, 1 not) lets scripts and CI gate on it."""
-    from pixelds.data.validate import format_report, validate
+    from pixelds.data.validation import format_report, validate
 
     report = validate(args.root, load=not args.no_load, only=args.only, repo_id=args.repo_id)
     if args.json:

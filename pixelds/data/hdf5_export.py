@@ -45,7 +45,7 @@ import numpy as np
 from pixelds.data.features import episode_digest
 from pixelds.data.layout import DatasetPaths, read_json
 from pixelds.data.reading import iter_episode_frames, schema_shapes
-from pixelds.data.validate import validate
+from pixelds.data.validation import validate
 from pixelds.errors import PixeldsError
 
 HDF5_FORMAT = "pixelds-hdf5/1"

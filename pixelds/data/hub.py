@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pixelds.data import lerobot_compat as compat
-from pixelds.data.card import (
+from pixelds.data.cards.card import (
     CARD_NAME,
     DEFAULT_LICENSE,
     PREVIEW_NAME,

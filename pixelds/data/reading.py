@@ -1,6 +1,6 @@
 """Reading a dataset's stored feature columns back into the arrays ``pixelds generate`` produced.
 
-:func:`pixelds.data.validate.validate` and the HDF5 export both need the frames exactly as they were
+:func:`pixelds.data.validation.validate` and the HDF5 export both need the frames exactly as they were
 generated: a content digest is over dtype, shape and bytes, so a column is only accepted when every
 list level matches the schema's shape and the leaf type is the schema's dtype exactly. Everything is
 read with pyarrow; heightmaps are streamed in record batches, so memory stays bounded for any dataset

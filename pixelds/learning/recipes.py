@@ -3,7 +3,9 @@
 A recipe is a :class:`~pixelds.learning.config.TrainConfig` in YAML. ``variants`` (name + dotted
 overrides) list the arms of a comparison and ``seeds`` the repetitions; ``pixelds train`` runs one
 (``--variant``), ``pixelds sweep`` runs them all. Command-line overrides apply first, then the
-variant's, then ``seed``.
+variant's, then ``seed``. The recipes in the repo's ``recipes/`` ship inside the package
+(``pixelds/recipes``, which that folder links to), so ``pixelds train quickstart`` works wherever
+pixelds is installed; a path to any YAML file works too.
 """
 
 from __future__ import annotations
@@ -26,9 +28,45 @@ class RunSpec:
     out: Path
 
 
+RECIPES_DIR = Path(__file__).resolve().parents[1] / "recipes"
+
+
+def packaged_recipes() -> dict[str, Path]:
+    """Name (``finetune/house_building_4``) -> file of every recipe shipped with pixelds."""
+    return {
+        p.relative_to(RECIPES_DIR).with_suffix("").as_posix(): p for p in sorted(RECIPES_DIR.rglob("*.yaml"))
+    }
+
+
+def recipe_summary(path: Path) -> str:
+    """The first line of a recipe's leading comment (what it does)."""
+    for line in path.read_text().splitlines():
+        if not line.startswith("#"):
+            break
+        text = line.lstrip("#").strip()
+        if text:
+            return text
+    return ""
+
+
+def find_recipe(name_or_path: str | Path) -> Path:
+    """A recipe file: ``name_or_path`` itself when it exists, else the packaged recipe of that name."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    name = str(name_or_path).removesuffix(".yaml").removeprefix("recipes/")
+    found = packaged_recipes().get(name)
+    if found is None:
+        raise ConfigError(
+            f"recipe {name_or_path}: no such file, and no packaged recipe by that name (`pixelds recipes`)"
+        )
+    return found
+
+
 def load_recipe(path: str | Path, overrides: list[str] | None = None) -> dict:
-    """The recipe as plain data with overrides applied, checked by typing it once."""
-    data = apply_overrides(load_yaml(str(path)), overrides or [])
+    """The recipe (a file or a packaged recipe's name) as plain data with overrides applied, checked by
+    typing it once."""
+    data = apply_overrides(load_yaml(str(find_recipe(path))), overrides or [])
     from_dict(TrainConfig, data)
     return data
 

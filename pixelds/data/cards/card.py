@@ -6,8 +6,8 @@ the command, seeds, split rule, expert success and digest are copied from ``meta
 features table from :func:`pixelds.data.features.feature_table`, and the preview is drawn from the
 first episode's stored frames.
 
-The templates are filled by the strict renderer of :mod:`pixelds.data.templates` (a placeholder
-without a value is an error) and the preview is drawn by :mod:`pixelds.data.preview`; both are
+The templates are filled by the strict renderer of :mod:`pixelds.data.cards.templates` (a placeholder
+without a value is an error) and the preview is drawn by :mod:`pixelds.data.cards.preview`; both are
 re-exported here.
 
 The card ends with a hidden marker (digest, repo id, license) so that ``pixelds push`` can tell a card
@@ -28,16 +28,16 @@ from pathlib import Path
 
 import numpy as np
 
-from pixelds.data.features import FPS, feature_table
-from pixelds.data.layout import DatasetPaths, atomic_path, parquet_files, read_json, writer_lock
-from pixelds.data.preview import read_episode, render_preview
-from pixelds.data.templates import (
+from pixelds.data.cards.preview import read_episode, render_preview
+from pixelds.data.cards.templates import (
     TEMPLATES_DIR,
     TemplateError,
     expand_includes,
     fill_placeholders,
     render_template,
 )
+from pixelds.data.features import FPS, feature_table
+from pixelds.data.layout import DatasetPaths, atomic_path, parquet_files, read_json, writer_lock
 from pixelds.errors import PixeldsError
 
 DEFAULT_LICENSE = "mit"

@@ -1,8 +1,8 @@
-"""The checks of :func:`pixelds.data.validate.validate` that read the frames themselves.
+"""The checks of :func:`pixelds.data.validation.validate` that read the frames themselves.
 
-``frames``, ``tau_star``, ``split`` and ``digest`` (see :mod:`pixelds.data.validate`) check the frame
+``frames``, ``tau_star``, ``split`` and ``digest`` (see :mod:`pixelds.data.validation`) check the frame
 conventions, the optimal steps-to-go, the seed split and the content digests. They build on what the
-``counts`` check of :mod:`pixelds.data.validate_meta` put in the shared context: the small columns of
+``counts`` check of :mod:`pixelds.data.validation.meta` put in the shared context: the small columns of
 all rows and their per-episode layout, so the per-episode checks are vectorised numpy over every row
 at once; only ``digest`` streams the heightmaps again, one record batch at a time.
 """
@@ -14,7 +14,7 @@ import numpy as np
 from pixelds.data.features import NO_ACTION, episode_digest
 from pixelds.data.reading import iter_episode_frames
 from pixelds.data.spec import combined_digest
-from pixelds.data.validate_report import (
+from pixelds.data.validation.report import (
     Check,
     _Context,
     _examples,

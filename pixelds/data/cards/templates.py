@@ -13,7 +13,8 @@ from pathlib import Path
 
 from pixelds.errors import PixeldsError
 
-TEMPLATES_DIR = Path(__file__).resolve().parents[2] / "datasets_cards"
+# Shipped inside the package; the repo root's datasets_cards/ is a link to this folder.
+TEMPLATES_DIR = Path(__file__).resolve().parent / "templates"
 
 _TAG_RE = re.compile(r"\{\{(.*?)\}\}", re.DOTALL)
 _NAME_RE = re.compile(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*")

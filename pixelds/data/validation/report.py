@@ -1,4 +1,4 @@
-"""What :func:`pixelds.data.validate.validate` reports, and what its checks share while they run.
+"""What :func:`pixelds.data.validation.validate` reports, and what its checks share while they run.
 
 A damaged dataset must give a report, never an exception: what cannot be read is a failing
 :class:`Check`, and a check that needs something an earlier one found broken is reported as skipped

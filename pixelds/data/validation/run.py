@@ -38,8 +38,8 @@ seconds (most of it the stock lerobot load); heightmaps are streamed in record b
 bounded for any dataset size.
 
 The stored-column readers, shared with the HDF5 export, are in :mod:`pixelds.data.reading`; the report
-types in :mod:`pixelds.data.validate_report`; the checks in :mod:`pixelds.data.validate_meta`
-(structure, schema, counts, loadability) and :mod:`pixelds.data.validate_frames` (frames, tau_star,
+types in :mod:`pixelds.data.validation.report`; the checks in :mod:`pixelds.data.validation.meta`
+(structure, schema, counts, loadability) and :mod:`pixelds.data.validation.frames` (frames, tau_star,
 split, digest).
 """
 
@@ -54,10 +54,10 @@ from pixelds.data.reading import BATCH_ROWS as BATCH_ROWS
 from pixelds.data.reading import BIG_FEATURE as BIG_FEATURE
 from pixelds.data.reading import LEROBOT_COLUMNS as LEROBOT_COLUMNS
 from pixelds.data.reading import column_to_numpy, iter_episode_frames, schema_shapes
-from pixelds.data.validate_frames import _check_digest, _check_frames, _check_split, _check_tau_star
-from pixelds.data.validate_meta import _check_counts, _check_loadability, _check_schema, _check_structure
-from pixelds.data.validate_report import MAX_DETAILS as MAX_DETAILS
-from pixelds.data.validate_report import Check, ValidationReport, _Context, _skip
+from pixelds.data.validation.frames import _check_digest, _check_frames, _check_split, _check_tau_star
+from pixelds.data.validation.meta import _check_counts, _check_loadability, _check_schema, _check_structure
+from pixelds.data.validation.report import MAX_DETAILS as MAX_DETAILS
+from pixelds.data.validation.report import Check, ValidationReport, _Context, _skip
 
 CHECKS: dict[str, str] = {
     "structure": "meta/info.json (v3.0) and meta/pixelds.json parse; no interrupted merge",

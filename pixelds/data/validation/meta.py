@@ -1,9 +1,9 @@
-"""The checks of :func:`pixelds.data.validate.validate` that read the metadata and the file layout.
+"""The checks of :func:`pixelds.data.validation.validate` that read the metadata and the file layout.
 
-``structure``, ``schema``, ``counts`` and ``loadability`` (see :mod:`pixelds.data.validate`) establish
+``structure``, ``schema``, ``counts`` and ``loadability`` (see :mod:`pixelds.data.validation`) establish
 that the folder is a complete LeRobot v3.0 dataset described by its ``pixelds.json``. ``counts`` also
 reads every small column of every data file into the shared context, so the frame checks of
-:mod:`pixelds.data.validate_frames` run on arrays already in memory.
+:mod:`pixelds.data.validation.frames` run on arrays already in memory.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from pixelds.data.features import lerobot_features
 from pixelds.data.reading import BIG_FEATURE, LEROBOT_COLUMNS, column_to_numpy, schema_shapes
 from pixelds.data.spec import FORMAT
-from pixelds.data.validate_report import (
+from pixelds.data.validation.report import (
     Check,
     _Context,
     _examples,

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# The package outside its checkout: build the wheel, install it into a temporary folder (only pixelds
+# itself; its dependencies come from .venv), and from another folder list the packaged recipes, make a
+# small dataset, render its card and run a few updates of the packaged quickstart recipe.
+#   bash scripts/check_wheel.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY="$PWD/.venv/bin/python"
+T=$(mktemp -d)
+trap 'rm -rf "$T"' EXIT
+t0=$(date +%s)
+"$PY" -m pip wheel --quiet --no-deps -w "$T/dist" . >/dev/null
+"$PY" -m pip install --quiet --no-deps --target "$T/site" "$T"/dist/pixelds-*.whl
+cd "$T"
+export PYTHONPATH="$T/site"  # the installed wheel, ahead of the checkout's editable install
+pixelds() { "$PY" -m pixelds.cli.main "$@"; }
+"$PY" -c "import pixelds, sys; sys.exit(0 if pixelds.__file__.startswith('$T/site') else 'not the wheel: ' + pixelds.__file__)"
+pixelds recipes | grep -q '^quickstart '
+pixelds generate --task block_stacking --episodes 2 --workers 1 --out ds
+pixelds card ds
+test -s ds/README.md && test -s ds/preview.png
+pixelds train quickstart "datasets=[{path: ds}]" pretrain.updates=3 online.episodes=0 eval.every=0 \
+    eval.final_episodes=2 --out run --quiet
+test -s run/eval_info.json
+echo "== wheel check passed in $(( $(date +%s) - t0 )) s (installed at $T/site, run from $T)"
