@@ -9,6 +9,7 @@ PY="$PWD/.venv/bin/python"
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 t0=$(date +%s)
+rm -rf build  # a stale build/lib would put moved or deleted modules into the wheel
 "$PY" -m pip wheel --quiet --no-deps -w "$T/dist" . >/dev/null
 "$PY" -m pip install --quiet --no-deps --target "$T/site" "$T"/dist/pixelds-*.whl
 cd "$T"

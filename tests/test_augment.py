@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 
 import pixelds
+from pixelds.env.action_space import ActionSpace
 from pixelds.learning.augment import MIN_HEIGHT, Episode, Transform, se2_copies
 from pixelds.sim.heightmap import render_heightmap
 
 R = 8
+SPACE = ActionSpace(num_rotations=R)
 
 
 def expert_episode(task: str, seed: int):
@@ -131,7 +133,7 @@ def test_places_keep_their_target_under_the_moved_pixel(hb3):
 
 def test_copies_keep_in_hand_tau_and_flags_and_leave_unknown_actions_unknown(hb3):
     episode = hb3[0]
-    copies = se2_copies(episode, 9, R, np.random.default_rng(0))
+    copies = se2_copies(episode, 9, SPACE, np.random.default_rng(0))
     assert len(copies) == 9
     for copy in copies:
         assert copy.depth.shape == episode.depth.shape
@@ -155,7 +157,7 @@ def test_per_batch_transforms_move_each_transition_like_a_copy_and_keep_it_in_vi
     buf = ReplayBuffer(capacity=100, seed=0)
     buf.add_episode(**asdict(episode))
     batch = buf.sample(32)
-    moved, chosen = augment_batch(batch, R, np.random.default_rng(3))
+    moved, chosen = augment_batch(batch, SPACE, np.random.default_rng(3))
     assert sum(g is not None for g in chosen) >= 28  # a handful may find no transform in view
     assert len({(g.k, g.shift) for g in chosen if g is not None}) > 10  # fresh transforms, not one
     for i, g in enumerate(chosen):
@@ -199,7 +201,7 @@ def test_rejected_copies_never_leave_the_workspace():
     assert Transform(0, R, (-3, 0)).keeps_in_view(episode)
     assert Transform(R, R, (0, 0)).keeps_in_view(episode)  # half turn: to the first rows, still in view
     rng = np.random.default_rng(1)
-    copies = se2_copies(episode, 50, R, rng, max_shift=10)
+    copies = se2_copies(episode, 50, SPACE, rng, max_shift=10)
     assert copies
     pixels = int((depth[0] > MIN_HEIGHT).sum())
     for copy in copies:

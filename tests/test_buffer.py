@@ -6,10 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pixelds.env.action_space import ActionSpace
 from pixelds.errors import PixeldsError
 from pixelds.learning.buffer import ReplayBuffer, from_u16, to_u16
 
 P, S = 16, 6  # small heightmaps for speed
+SMALL = ActionSpace(pixels=P, in_hand_size=S)
 
 
 def _episode(rng, t=3, expert=True, terminal=True, base=0.0):
@@ -32,7 +34,7 @@ def test_heights_are_exact_to_a_tenth_of_a_millimetre():
 
 def test_next_state_is_the_next_slot_not_a_copy():
     rng = np.random.default_rng(0)
-    buf = ReplayBuffer(capacity=20, pixels=P, in_hand_size=S, seed=0)
+    buf = ReplayBuffer(capacity=20, space=SMALL, seed=0)
     ep = _episode(rng, t=3, terminal=False)
     buf.add_episode(**ep)
     assert len(buf) == 3  # 3 transitions; the 4th state is stored but is not a transition
@@ -47,7 +49,7 @@ def test_next_state_is_the_next_slot_not_a_copy():
 
 def test_capacity_and_eviction_invalidate_transitions_whose_next_state_is_gone():
     rng = np.random.default_rng(1)
-    buf = ReplayBuffer(capacity=10, pixels=P, in_hand_size=S, seed=0)
+    buf = ReplayBuffer(capacity=10, space=SMALL, seed=0)
     for _ in range(6):  # 6 episodes x 4 states (non-terminal) = 24 slots through a ring of 10
         buf.add_episode(**_episode(rng, t=3, terminal=False))
     assert len(buf) <= 10 - 1
@@ -58,7 +60,7 @@ def test_capacity_and_eviction_invalidate_transitions_whose_next_state_is_gone()
 
 def test_permanent_expert_part_is_never_evicted_and_fraction_is_respected():
     rng = np.random.default_rng(2)
-    buf = ReplayBuffer(capacity=40, pixels=P, in_hand_size=S, permanent=12, seed=0)
+    buf = ReplayBuffer(capacity=40, space=SMALL, permanent=12, seed=0)
     for _ in range(3):
         buf.add_episode(
             **_episode(rng, t=3, expert=True), permanent=True
@@ -77,14 +79,14 @@ def test_permanent_expert_part_is_never_evicted_and_fraction_is_respected():
 
 
 def test_memory_per_transition_is_under_20_kb_at_90_pixels():
-    buf = ReplayBuffer(capacity=1000, pixels=90, in_hand_size=24)
+    buf = ReplayBuffer(capacity=1000)
     assert buf.bytes_per_transition() <= 20_000
     assert buf.bytes_per_transition() == pytest.approx(17_398, rel=0.01)
 
 
 def test_prioritised_sampling_follows_priorities():
     rng = np.random.default_rng(3)
-    buf = ReplayBuffer(capacity=50, pixels=P, in_hand_size=S, prioritized=True, seed=0)
+    buf = ReplayBuffer(capacity=50, space=SMALL, prioritized=True, seed=0)
     for _ in range(5):
         buf.add_episode(**_episode(rng, t=3))
     idx = np.flatnonzero(buf.has_transition)
@@ -98,10 +100,10 @@ def test_prioritised_sampling_follows_priorities():
 
 def test_state_dict_round_trip():
     rng = np.random.default_rng(4)
-    buf = ReplayBuffer(capacity=30, pixels=P, in_hand_size=S, seed=0)
+    buf = ReplayBuffer(capacity=30, space=SMALL, seed=0)
     for _ in range(4):
         buf.add_episode(**_episode(rng))
-    other = ReplayBuffer(capacity=30, pixels=P, in_hand_size=S, seed=0)
+    other = ReplayBuffer(capacity=30, space=SMALL, seed=0)
     other.load_state_dict(buf.state_dict())
     assert len(other) == len(buf) and np.array_equal(other.depth, buf.depth)
     other.add_episode(**_episode(rng))
@@ -125,7 +127,7 @@ def test_prefill_from_a_generated_dataset(small_dataset):
 
     meta = json.loads((small_dataset / "meta/pixelds.json").read_text())
     buf = ReplayBuffer(capacity=500)
-    report = prefill(buf, [small_dataset], "block_stacking", 8, permanent=False)
+    report = prefill(buf, [small_dataset], "block_stacking", permanent=False)
     train_eps = len(meta["split"]["train_episodes"])
     assert report["episodes"] == train_eps and report["transitions"] == 4 * train_eps  # 3 cubes: 4 actions
     assert len(buf) == buf.num_expert() == report["transitions"]
@@ -139,11 +141,11 @@ def test_prefill_refuses_a_dataset_made_for_another_setup(small_dataset):
     from pixelds.learning.prefill import prefill
 
     with pytest.raises(PixeldsError, match="task 'block_stacking'"):
-        prefill(ReplayBuffer(capacity=100), [small_dataset], "house_building_1", 8)
+        prefill(ReplayBuffer(capacity=100), [small_dataset], "house_building_1")
     with pytest.raises(PixeldsError, match="pixels 90"):
-        prefill(ReplayBuffer(capacity=100, pixels=64), [small_dataset], "block_stacking", 8)
+        prefill(ReplayBuffer(capacity=100, space=ActionSpace(pixels=64)), [small_dataset], "block_stacking")
     with pytest.raises(PixeldsError, match="not a folder here"):
-        prefill(ReplayBuffer(capacity=100), ["/no/such/dataset"], "block_stacking", 8)
+        prefill(ReplayBuffer(capacity=100), ["/no/such/dataset"], "block_stacking")
 
 
 def test_prefill_from_a_hub_repo_id_downloads_it(small_dataset, monkeypatch):
@@ -158,5 +160,5 @@ def test_prefill_from_a_hub_repo_id_downloads_it(small_dataset, monkeypatch):
         return str(small_dataset)
 
     monkeypatch.setattr(huggingface_hub, "snapshot_download", fake_snapshot_download)
-    report = prefill(ReplayBuffer(capacity=500), ["someone/pixelds-bs3"], "block_stacking", 8)
+    report = prefill(ReplayBuffer(capacity=500), ["someone/pixelds-bs3"], "block_stacking")
     assert calls == [("someone/pixelds-bs3", "dataset")] and report["episodes"] > 0

@@ -111,3 +111,22 @@ def test_weights_load_only_into_a_network_with_the_same_activations():
         load_weights(current, V1 / "equi_unet_relu")
     v1 = build_network(read_checkpoint_config(V1 / "equi_unet_relu"))
     assert load_weights(v1, V1 / "equi_unet_relu") is v1
+
+
+def test_run_folders_written_before_format_2_compare_as_the_network_they_trained(tmp_path):
+    """A committed thesis_cpu run folder (config.yaml of the format-1 code): it is the recipe's run
+    with the format-1 network, not the recipe's run today."""
+    from pixelds.learning.recipes import load_recipe, resolve
+    from pixelds.learning.run_dir import RunDir
+
+    folder = Path(__file__).parents[1] / "results/thesis_cpu/block_stacking/dagger/seed-0"
+    run = RunDir(shutil.copytree(folder, tmp_path / "run"))
+    recipe = "thesis_cpu/4.3_block_stacking"
+    assert not run.belongs_to(resolve(load_recipe(recipe), "dagger", 0))
+    assert run.belongs_to(resolve(load_recipe(recipe, ["network.v1_activations=true"]), "dagger", 0))
+
+
+def test_a_python_network_config_with_another_action_space_than_the_env_is_refused():
+    with pytest.raises(ConfigError, match="differs from env"):
+        TrainConfig(network=network_config("unet", pixels=64))
+    assert TrainConfig(env=from_dict(TrainConfig, {"env": {"pixels": 64}}).env).network.pixels == 64

@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         check_eval_seed_start(args.seed_start, args.episodes)
         env_cfg = dict(extra.get("env", {})) if args.config is None else parse_overrides(args.config)
         cfg = net.config
-        env_cfg.update(pixels=cfg.pixels, num_rotations=cfg.num_rotations, in_hand_size=cfg.in_hand_size)
+        env_cfg.update(cfg.action_space.as_dict())
         env = pixelds.make(task, **env_cfg)
         seeds = list(range(args.seed_start, args.seed_start + args.episodes))
         policies = {"policy": greedy_policy(net, device)}

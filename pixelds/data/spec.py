@@ -49,7 +49,9 @@ class GenerationSpec:
         return cls(**{k: v for k, v in d.items() if k in known})
 
     def differences(self, other: GenerationSpec) -> list[str]:
-        a, b = self.to_dict(), other.to_dict()
+        # Env options compare as configs: an option set to its default is the same dataset as one left out.
+        a = {**self.to_dict(), "env": self.env_config().to_dict()}
+        b = {**other.to_dict(), "env": other.env_config().to_dict()}
         return [f"{k}: {b.get(k)!r} here vs {a.get(k)!r} requested" for k in a if a.get(k) != b.get(k)]
 
 

@@ -6,6 +6,8 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from pixelds.env.action_space import ActionSpace
+
 
 @dataclass(frozen=True)
 class EnvConfig:
@@ -24,14 +26,15 @@ class EnvConfig:
     num_cubes: int | None = None  # block_stacking only (default 4)
 
     def __post_init__(self) -> None:
-        if self.pixels < 16 or self.in_hand_size < 4 or self.in_hand_size > self.pixels:
-            raise ValueError("config: pixels must be >= 16 and 4 <= in_hand_size <= pixels")
-        if self.num_rotations < 1:
-            raise ValueError("config key 'num_rotations' must be >= 1")
+        self.action_space  # noqa: B018 - validates pixels, num_rotations, in_hand_size
         if self.workspace_size <= 0.1:
             raise ValueError("config key 'workspace_size' must be > 0.1 m")
         if self.max_steps is not None and self.max_steps < 1:
             raise ValueError("config key 'max_steps' must be >= 1")
+
+    @property
+    def action_space(self) -> ActionSpace:
+        return ActionSpace(self.pixels, self.num_rotations, self.in_hand_size)
 
     @classmethod
     def field_names(cls) -> list[str]:

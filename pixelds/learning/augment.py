@@ -27,6 +27,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from pixelds.env.action_space import ActionSpace
+
 if TYPE_CHECKING:
     from pixelds.learning.buffer import Batch
 
@@ -140,7 +142,7 @@ def random_transform(
 
 
 def augment_batch(
-    batch: Batch, num_rotations: int, rng: np.random.Generator, max_shift: int = 10
+    batch: Batch, space: ActionSpace, rng: np.random.Generator, max_shift: int = 10
 ) -> tuple[Batch, list[Transform | None]]:
     """``batch`` with each transition moved by its own random transform (None: left as it was, when
     no transform kept it in view). State and next state move together; in-hand images, tau*, rewards
@@ -152,7 +154,7 @@ def augment_batch(
     for i in range(len(depth)):
         # A terminal transition's next state is an arbitrary slot, never used: it need not stay in view.
         states = depth[i] if batch.done[i] else np.stack([depth[i], next_depth[i]])
-        g = random_transform(states, [action[i], expert[i]], num_rotations, rng, max_shift)
+        g = random_transform(states, [action[i], expert[i]], space.num_rotations, rng, max_shift)
         chosen.append(g)
         if g is None:
             continue
@@ -165,7 +167,7 @@ def augment_batch(
 def se2_copies(
     episode: Episode,
     copies: int,
-    num_rotations: int,
+    space: ActionSpace,
     rng: np.random.Generator,
     max_shift: int = 10,
     max_tries: int = 10,
@@ -174,7 +176,12 @@ def se2_copies(
     out = []
     for _ in range(copies):
         g = random_transform(
-            episode.depth, [episode.action, episode.expert_action], num_rotations, rng, max_shift, max_tries
+            episode.depth,
+            [episode.action, episode.expert_action],
+            space.num_rotations,
+            rng,
+            max_shift,
+            max_tries,
         )
         if g is not None:
             out.append(g.apply(episode))

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pixelds.env.action_space import ActionSpace
+
 HEIGHT_QUANTUM = 1e-4  # metres per uint16 step (matches the dataset's 0.1 mm rounding)
 MAX_HEIGHT = 65535 * HEIGHT_QUANTUM
 
@@ -58,8 +60,7 @@ class ReplayBuffer:
     def __init__(
         self,
         capacity: int = 100_000,
-        pixels: int = 90,
-        in_hand_size: int = 24,
+        space: ActionSpace | None = None,  # None: the default 90 x 90 x 8, 24 x 24 in hand
         permanent: int = 0,
         prioritized: bool = False,
         alpha: float = 0.6,
@@ -68,8 +69,9 @@ class ReplayBuffer:
     ):
         if capacity < 2 or not 0 <= permanent < capacity:
             raise ValueError("buffer: need capacity >= 2 and 0 <= permanent < capacity")
-        n, s = capacity, in_hand_size
-        self.capacity, self.pixels, self.in_hand_size = capacity, pixels, in_hand_size
+        space = space or ActionSpace()
+        n, s, pixels = capacity, space.in_hand_size, space.pixels
+        self.capacity, self.space = capacity, space
         self.permanent = permanent
         self.depth = np.zeros((n, pixels, pixels), np.uint16)
         self.in_hand = np.zeros((n, s, s), np.uint16)

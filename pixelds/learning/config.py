@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from pixelds.env.action_space import ActionSpace
 from pixelds.env.config import EnvConfig
 from pixelds.env.seeds import EVAL_SEED_START, ONLINE_SEED_START, SEED_LIMIT, SELECTION_SEED_START
 from pixelds.learning.networks import NetworkConfig, UNetConfig
@@ -149,7 +150,13 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         env = self.env
-        net = self.network.with_action_space(env.pixels, env.num_rotations, env.in_hand_size)
+        given = self.network.action_space
+        if given not in (env.action_space, ActionSpace()):
+            raise ConfigError(f"network: action space {given} differs from env's {env.action_space}")
+        try:
+            net = self.network.with_action_space(env.action_space)
+        except ValueError as exc:
+            raise ConfigError(f"network: {exc}") from None
         object.__setattr__(self, "network", net)
         from pixelds.learning.algorithms import ALGORITHMS
 
@@ -191,3 +198,24 @@ class TrainConfig:
                     f"held-out seeds in [{EVAL_SEED_START}, {SEED_LIMIT}) apart from the test seeds "
                     f"[{ev.seed_start}, {test_stop})"
                 )
+
+
+def upgrade_stored_config(data: dict) -> dict:
+    """A run folder's ``config.yaml`` written before checkpoint format 2, as today's config of the same run.
+
+    Those configs are recognised by ``algo.weight_decay`` (always written then, removed since). Their
+    ``equi_unet`` meant the format-1 activations unless the recipe switched both fixes on.
+    """
+    algo = data.get("algo")
+    if not isinstance(algo, dict) or "weight_decay" not in algo:
+        return data
+    data = {**data, "algo": {k: v for k, v in algo.items() if k != "weight_decay"}}
+    network = data.get("network")
+    if isinstance(network, dict):
+        network = {k: v for k, v in network.items() if k not in ("pixels", "num_rotations", "in_hand_size")}
+        fixed = (network.pop("film_after_relu", False), network.pop("leaky_relu", 0.0)) == (True, 0.01)
+        network.pop("head_scale", None)
+        if network.get("arch") == "equi_unet" and not fixed:
+            network["v1_activations"] = True
+        data["network"] = network
+    return data

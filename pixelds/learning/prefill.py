@@ -17,6 +17,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from pixelds.env.action_space import ActionSpace
 from pixelds.errors import PixeldsError
 from pixelds.learning.augment import Episode
 from pixelds.learning.buffer import ReplayBuffer
@@ -130,17 +131,10 @@ def load_dataset_episodes(root: Path) -> DatasetEpisodes:
     return DatasetEpisodes(root=root, meta=meta, **fields)
 
 
-def check_compatible(
-    meta: dict, task: str, pixels: int, in_hand_size: int, num_rotations: int, name: str
-) -> None:
+def check_compatible(meta: dict, task: str, space: ActionSpace, name: str) -> None:
     gen = meta.get("generation", {})
-    env = meta.get("env_config", {})
-    problems = []
-    if gen.get("task") != task:
-        problems.append(f"task {gen.get('task')!r} (run: {task!r})")
-    for key, want in (("pixels", pixels), ("in_hand_size", in_hand_size), ("num_rotations", num_rotations)):
-        if env.get(key) != want:
-            problems.append(f"{key} {env.get(key)!r} (run: {want!r})")
+    problems = [] if gen.get("task") == task else [f"task {gen.get('task')!r} (run: {task!r})"]
+    problems += space.differences(meta.get("env_config", {}))
     if problems:
         raise PixeldsError(f"dataset {name} was made for another setup: {', '.join(problems)}")
 
@@ -157,7 +151,6 @@ def prefill(
     buffer: ReplayBuffer,
     sources: list[str | Path | DatasetEpisodes],
     task: str,
-    num_rotations: int,
     permanent: bool = False,
     max_episodes: int | None = None,
     split: str = "train",
@@ -174,7 +167,7 @@ def prefill(
         data = src if isinstance(src, DatasetEpisodes) else load_dataset_episodes(resolve_dataset(src))
         root = data.root
         name = str(root if isinstance(src, DatasetEpisodes) else src)
-        check_compatible(data.meta, task, buffer.pixels, buffer.in_hand_size, num_rotations, name)
+        check_compatible(data.meta, task, buffer.space, name)
         left = None if max_episodes is None else max(0, max_episodes - report["episodes"])
         n_ep = n_tr = 0
         for a, b in selected_episodes(data, split, left):

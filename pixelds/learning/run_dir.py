@@ -51,6 +51,9 @@ def _with_defaults(cls: type, stored: dict) -> dict:
     Without this, every new config option would make run folders from before it unresumable. A stored
     config that no longer parses is compared as it is (and so refused).
     """
+    from pixelds.learning.config import upgrade_stored_config
+
+    stored = upgrade_stored_config(stored)
     try:
         return to_dict(from_dict(cls, stored))
     except (ConfigError, TypeError, ValueError):

@@ -125,8 +125,7 @@ class Trainer:
         )
         self.buf = ReplayBuffer(
             max(cfg.buffer.capacity, permanent_needed + 1024),
-            self.env_cfg.pixels,
-            self.env_cfg.in_hand_size,
+            self.env_cfg.action_space,
             permanent=permanent_needed,
             prioritized=cfg.buffer.prioritized,
             seed=cfg.seed,
@@ -137,7 +136,6 @@ class Trainer:
                 self.buf,
                 [data],
                 cfg.task,
-                self.env_cfg.num_rotations,
                 permanent=ds.permanent,
                 max_episodes=ds.max_episodes,
                 copies=self._copies if cfg.augment.copies > 0 else None,
@@ -150,7 +148,7 @@ class Trainer:
     def _copies(self, episode: Episode) -> list[Episode]:
         aug = self.cfg.augment
         return se2_copies(
-            episode, aug.copies, self.env_cfg.num_rotations, self._augment_rng, max_shift=aug.max_shift
+            episode, aug.copies, self.env_cfg.action_space, self._augment_rng, max_shift=aug.max_shift
         )
 
     # ------------------------------------------------------------------ updates
@@ -161,7 +159,7 @@ class Trainer:
         batch = buf.sample(batch_size_for(algo, self.cfg), expert_fraction=frac)
         aug = self.cfg.augment
         if aug.per_batch or (online and aug.per_batch_online):
-            batch, _ = augment_batch(batch, self.env_cfg.num_rotations, self._augment_rng, aug.max_shift)
+            batch, _ = augment_batch(batch, self.env_cfg.action_space, self._augment_rng, aug.max_shift)
         tb = TensorBatch.from_numpy(batch, self.device)
         loss, terms, errors = compute_loss(
             algo, net, target, tb, cfg.gamma, cfg.ce_weight, cfg.temperature, cfg.margin, cfg.stage_weight

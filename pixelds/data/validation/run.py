@@ -61,7 +61,7 @@ from pixelds.data.validation.report import Check, ValidationReport, _Context, _s
 
 CHECKS: dict[str, str] = {
     "structure": "meta/info.json (v3.0) and meta/pixelds.json parse; no interrupted merge",
-    "schema": "info.json features match the pixelds schema for the recorded env config",
+    "schema": "info.json features match the pixelds schema of the env config stored in the dataset",
     "counts": "episode and frame counts agree across info.json, pixelds.json, metadata and data",
     "loadability": "stock LeRobotDataset opens the folder and yields its first and last frame",
     "frames": "is_last, action, next.done and episode_seed follow the frame conventions",

@@ -13,6 +13,7 @@ import typing
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+from pixelds.env.action_space import ActionSpace
 from pixelds.typed_config import ConfigError, from_dict
 
 # The four architectures of the thesis (3.3 and 4.4.1) and the fast variants, with one line each.
@@ -100,10 +101,12 @@ class NetworkConfig:
     def to_section(self) -> dict[str, Any]:
         return {k: v for k, v in self.to_dict().items() if k not in ACTION_SPACE_KEYS}
 
-    def with_action_space(self, pixels: int, num_rotations: int, in_hand_size: int) -> NetworkConfig:
-        return dataclasses.replace(
-            self, pixels=pixels, num_rotations=num_rotations, in_hand_size=in_hand_size
-        )
+    @property
+    def action_space(self) -> ActionSpace:
+        return ActionSpace(self.pixels, self.num_rotations, self.in_hand_size)
+
+    def with_action_space(self, space: ActionSpace) -> NetworkConfig:
+        return dataclasses.replace(self, **space.as_dict())
 
 
 @dataclass(frozen=True)
