@@ -44,6 +44,9 @@ def main() -> int:
     p.add_argument("--ce-weight", type=float, default=0.1)
     p.add_argument("--temperature", type=float, default=1.0)
     p.add_argument("--v1-activations", action="store_true", help="the format-1 equi_unet")
+    p.add_argument(
+        "--zero-head", action="store_true", help="a candidate fix: start both Q heads at zero (equi_unet)"
+    )
     p.add_argument("--updates", type=int, default=150)
     p.add_argument("--every", type=int, default=25)
     p.add_argument("--episodes", type=int, default=10)
@@ -73,6 +76,12 @@ def main() -> int:
         trainer = Trainer(cfg, Path(tmp) / "run", progress=False)
         trainer._build_buffer(prepare_datasets(cfg, progress=False))
         net, algo = trainer.net, trainer.algo
+        if args.zero_head:
+            with torch.no_grad():
+                for head in (net.pick.head.conv, net.place.head.conv):
+                    head.weights.zero_()
+                    if head.bias is not None:
+                        head.bias.zero_()
         params = [q for g in trainer.opt.param_groups for q in g["params"]]
         levels: dict[int, torch.Tensor] = {}
         for i, conv in enumerate(net.pick.up):
