@@ -13,6 +13,7 @@ from pixelds.env.action_space import ActionSpace
 from pixelds.env.config import EnvConfig
 from pixelds.env.seeds import EVAL_SEED_START, ONLINE_SEED_START, SEED_LIMIT, SELECTION_SEED_START
 from pixelds.learning.networks import NetworkConfig, UNetConfig
+from pixelds.learning.networks.config import ACTION_SPACE_KEYS
 from pixelds.typed_config import ConfigError
 
 
@@ -212,10 +213,11 @@ def upgrade_stored_config(data: dict) -> dict:
     data = {**data, "algo": {k: v for k, v in algo.items() if k != "weight_decay"}}
     network = data.get("network")
     if isinstance(network, dict):
-        network = {k: v for k, v in network.items() if k not in ("pixels", "num_rotations", "in_hand_size")}
-        fixed = (network.pop("film_after_relu", False), network.pop("leaky_relu", 0.0)) == (True, 0.01)
-        network.pop("head_scale", None)
-        if network.get("arch") == "equi_unet" and not fixed:
-            network["v1_activations"] = True
-        data["network"] = network
+        from pixelds.learning.networks.checkpoint import upgrade_v1_config
+
+        try:  # the same translation as a format-1 checkpoint's; the action space is the env's here
+            network = upgrade_v1_config(network)
+        except ValueError:
+            return data  # a removed ablation option: compared as stored, so refused
+        data["network"] = {k: v for k, v in network.items() if k not in ACTION_SPACE_KEYS}
     return data
