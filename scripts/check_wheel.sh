@@ -16,7 +16,8 @@ cd "$T"
 export PYTHONPATH="$T/site"  # the installed wheel, ahead of the checkout's editable install
 pixelds() { "$PY" -m pixelds.cli.main "$@"; }
 "$PY" -c "import pixelds, sys; sys.exit(0 if pixelds.__file__.startswith('$T/site') else 'not the wheel: ' + pixelds.__file__)"
-pixelds recipes | grep -q '^quickstart '
+recipes=$(pixelds recipes)
+grep -q '^quickstart ' <<<"$recipes"
 pixelds generate --task block_stacking --episodes 2 --workers 1 --out ds
 pixelds card ds
 test -s ds/README.md && test -s ds/preview.png

@@ -4,6 +4,8 @@ overrides, variants and seeds resolve; sweep and plot work end to end on a tiny 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -173,3 +175,15 @@ def test_stopping_a_sweep_stops_its_runs(tmp_path):
     assert sweep.returncode == 130 and "stopped: 1 runs interrupted" in stdout
     with RunDir(out / "base/seed-0").lock():  # the run's process is gone with the sweep, not orphaned
         pass
+
+
+def test_cli_output_into_a_closed_pipe_is_not_an_error():
+    # `pixelds recipes | grep -q quickstart` closes the pipe early; that must not fail the pipeline.
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pixelds.cli.main", "recipes"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )
+    proc.stdout.close()  # before the child has imported anything, so its first write hits a closed pipe
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err.decode()
+    assert b"Broken pipe" not in err and b"Traceback" not in err

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from pixelds.errors import PixeldsError
@@ -66,6 +67,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         return int(args._module.run(args) or 0)
+    except BrokenPipeError:
+        # The reader stopped early (`| head`, `| grep -q`): what it wanted was printed, so not an error.
+        # Point stdout at devnull so the interpreter's final flush does not raise again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (PixeldsError, ValueError, OSError) as exc:
         # Bad input and I/O problems get one clear line, not a traceback.
         print(f"pixelds {args.command}: error: {exc}", file=sys.stderr)
