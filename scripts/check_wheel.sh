@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The package outside its checkout: build the wheel, install it into a temporary folder (only pixelds
 # itself; its dependencies come from .venv), and from another folder list the packaged recipes, make a
-# small dataset, render its card and run a few updates of the packaged quickstart recipe.
+# small dataset, render its card, run a few updates of the packaged quickstart recipe, stage its policy
+# card and act with the trained policy.
 #   bash scripts/check_wheel.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,4 +25,11 @@ test -s ds/README.md && test -s ds/preview.png
 pixelds train quickstart "datasets=[{path: ds}]" pretrain.updates=3 online.episodes=0 eval.every=0 \
     eval.final_episodes=2 --out run --quiet
 test -s run/eval_info.json
+card=$(pixelds push run --repo-id local/quickstart-check --dry-run)
+grep -q 'model-index' <<<"$card"
+"$PY" -c "
+import pixelds
+p = pixelds.load_policy('run')
+obs, _ = p.make_env().reset(seed=1_000_000_000)
+print('installed policy acts:', p.act(obs))"
 echo "== wheel check passed in $(( $(date +%s) - t0 )) s (installed at $T/site, run from $T)"

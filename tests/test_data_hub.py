@@ -10,13 +10,10 @@ from __future__ import annotations
 
 import json
 import shutil
-import socket
 from pathlib import Path
 
 import pytest
-from huggingface_hub import HfApi
-from huggingface_hub.utils import filter_repo_objects
-from huggingface_hub.utils._paths import DEFAULT_IGNORE_PATTERNS
+from fakehub import SECRET
 
 from pixelds.cli.main import main
 from pixelds.data import lerobot_compat as compat
@@ -27,7 +24,6 @@ from pixelds.data.spec import GenerationSpec
 
 SPEC = GenerationSpec(task="block_stacking", env={"num_cubes": 3}, seed_start=40)
 N = 8
-SECRET = "hf_SECRET123"
 TARGET = "alice/stack3"
 EXPECTED = {
     "README.md",
@@ -61,95 +57,6 @@ def ds(source, tmp_path) -> Path:
     (root / "meta/.pixelds.json.tmp-4242").write_text("{}")  # an interrupted atomic write
     (root / ".README.md.tmp-4242").write_text("half a card")
     return root
-
-
-class FakeHub:
-    """Records every HfApi call lerobot and pixelds make; resolves uploads against the real files."""
-
-    def __init__(self) -> None:
-        self.calls: list[tuple[str, dict]] = []
-        self.uploaded: dict[str, bytes] = {}  # repo path -> content (folder uploads)
-        self.card_uploads: list[bytes] = []  # README.md content pushed as a single file
-        self.fail: dict[str, Exception] = {}
-
-    def names(self) -> list[str]:
-        return [n for n, _ in self.calls]
-
-    def kwargs(self, name: str) -> dict:
-        found = [k for n, k in self.calls if n == name]
-        assert len(found) == 1, f"{name}: {len(found)} calls"
-        return found[0]
-
-    def _record(self, name: str, kwargs: dict) -> None:
-        self.calls.append((name, kwargs))
-        if name in self.fail:
-            raise self.fail[name]
-
-    def _folder(self, name: str, kwargs: dict) -> None:
-        self._record(name, kwargs)
-        root = Path(kwargs["folder_path"]).expanduser().resolve()
-        files = [p.relative_to(root).as_posix() for p in sorted(root.glob("**/*")) if p.is_file()]
-        ignore = list(kwargs.get("ignore_patterns") or []) + DEFAULT_IGNORE_PATTERNS
-        for f in filter_repo_objects(
-            files, allow_patterns=kwargs.get("allow_patterns"), ignore_patterns=ignore
-        ):
-            self.uploaded[f] = (root / f).read_bytes()
-
-    def install(self, monkeypatch) -> FakeHub:
-        import huggingface_hub.repocard as repocard
-
-        hub = self
-
-        def method(name):
-            def fake(self, *args, **kwargs):
-                if args:  # positional repo_id (create_tag / delete_tag)
-                    kwargs = {"repo_id": args[0], **kwargs}
-                if name in ("upload_folder", "upload_large_folder"):
-                    return hub._folder(name, kwargs)
-                return hub._record(name, kwargs)
-
-            return fake
-
-        for name in ("create_repo", "create_branch", "upload_folder", "create_tag"):
-            monkeypatch.setattr(HfApi, name, method(name))
-        # huggingface-hub 2.x has no upload_large_folder; a call to it must still be seen.
-        monkeypatch.setattr(HfApi, "upload_large_folder", method("upload_large_folder"), raising=False)
-        monkeypatch.setattr(HfApi, "delete_tag", method("delete_tag"))
-
-        def upload_file(*args, **kwargs):
-            hub._record("upload_file", kwargs)
-            src = kwargs["path_or_fileobj"]
-            hub.card_uploads.append(Path(src).read_bytes() if isinstance(src, str) else bytes(src))
-
-        monkeypatch.setattr(HfApi, "upload_file", lambda self, **kw: upload_file(**kw))
-        # RepoCard.push_to_hub calls the module-level upload_file bound at import time, and validates
-        # the card's YAML with a POST to the Hub: both replaced here.
-        monkeypatch.setattr(repocard, "upload_file", upload_file)
-        monkeypatch.setattr(repocard.RepoCard, "validate", lambda self, repo_type=None: None)
-        return self
-
-
-@pytest.fixture
-def hub(monkeypatch) -> FakeHub:
-    real_connect = socket.socket.connect
-
-    def no_network(sock, address):
-        if sock.family in (socket.AF_INET, socket.AF_INET6):
-            raise AssertionError(f"network access attempted: {address}")
-        return real_connect(sock, address)
-
-    monkeypatch.setattr(socket.socket, "connect", no_network)
-    return FakeHub().install(monkeypatch)
-
-
-@pytest.fixture
-def token(monkeypatch, tmp_path) -> str:
-    import huggingface_hub.constants as constants
-
-    monkeypatch.setattr(constants, "HF_TOKEN_PATH", str(tmp_path / "no-token-file"))
-    monkeypatch.delenv("HUGGING_FACE_HUB_TOKEN", raising=False)
-    monkeypatch.setenv("HF_TOKEN", SECRET)
-    return SECRET
 
 
 def _one_line_error(capsys) -> str:

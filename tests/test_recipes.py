@@ -181,7 +181,8 @@ def test_cli_output_into_a_closed_pipe_is_not_an_error():
     # `pixelds recipes | grep -q quickstart` closes the pipe early; that must not fail the pipeline.
     proc = subprocess.Popen(
         [sys.executable, "-m", "pixelds.cli.main", "recipes"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
     )
     proc.stdout.close()  # before the child has imported anything, so its first write hits a closed pipe
     _, err = proc.communicate(timeout=120)

@@ -12,7 +12,12 @@ from pixelds.env.seeds import EVAL_SEED_START
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("checkpoint", help="a run folder, a checkpoint folder, or a network folder (config.json)")
+    p.add_argument(
+        "checkpoint",
+        help="a run folder, a checkpoint folder, a network folder (config.json), or a Hub model id "
+        "(namespace/name, published with pixelds push)",
+    )
+    p.add_argument("--revision", default=None, help="Hub model: branch, tag or commit (default: main)")
     p.add_argument("--task", default=None, help="task (default: the one the network was trained on)")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument(
@@ -53,13 +58,14 @@ def run(args: argparse.Namespace) -> int:
         run_episodes,
     )
     from pixelds.learning.networks import load_network
-    from pixelds.learning.run_dir import find_network
     from pixelds.learning.trainer import resolve_device
 
     if args.episodes <= 0:
         raise ValueError("--episodes must be positive")
     device = resolve_device(args.device)
-    folder = find_network(Path(args.checkpoint))
+    from pixelds.learning.network_source import resolve_network
+
+    folder = resolve_network(args.checkpoint, args.revision)
     meta = json.loads((folder / "config.json").read_text())
     extra = meta.get("extra", {})
     net = load_network(folder).to(device).eval()

@@ -1,6 +1,9 @@
-"""Publish a dataset on the Hugging Face Hub through lerobot's push_to_hub: the LeRobot files, the
-pixelds card (README.md, rendered if missing or stale) and preview.png, never the .pixelds/ work area.
-The token comes from HF_TOKEN or `hf auth login`; it is never printed or stored by pixelds."""
+"""Publish on the Hugging Face Hub. A dataset folder goes up through lerobot's push_to_hub: the LeRobot
+files, the pixelds card (README.md, rendered if missing or stale) and preview.png, never the .pixelds/
+work area. A run folder goes up as a policy (model repo): the network the run reports as config.json +
+model.safetensors (LeRobot's policy layout), a model card with its held-out success, the resolved
+recipe, eval_info.json, metrics.csv and the learning curve. The token comes from HF_TOKEN or
+`hf auth login`; it is never printed or stored by pixelds."""
 
 from __future__ import annotations
 
@@ -8,8 +11,12 @@ import argparse
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("dir", metavar="DIR", help="dataset folder (made by pixelds generate)")
-    p.add_argument("--repo-id", required=True, help="target Hub dataset, 'namespace/name'")
+    p.add_argument(
+        "dir",
+        metavar="DIR",
+        help="a dataset folder (pixelds generate) or a finished run folder (pixelds train)",
+    )
+    p.add_argument("--repo-id", required=True, help="target Hub dataset or model repo, 'namespace/name'")
     p.add_argument(
         "--private",
         action="store_true",
@@ -23,7 +30,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--license",
         default=None,
-        help="license id, used if the card has to be rendered (default: the card's)",
+        help="license id, used if the card has to be rendered (default: the card's; MIT for a policy)",
+    )
+    p.add_argument(
+        "--dataset",
+        default=None,
+        metavar="REPO_ID",
+        help="policy: the Hub dataset its demonstrations were pushed to, named in the card "
+        "(default: the run's dataset id, or the local folder's content digest)",
     )
     p.add_argument(
         "--large-folder",
@@ -38,8 +52,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from pixelds.data.hub import push_dataset
 
+    root = Path(args.dir).expanduser()
+    if not (root / "meta/info.json").is_file() and (root / "config.yaml").is_file():
+        return _push_policy(args)
+    if args.dataset:
+        raise ValueError("--dataset names a policy's demonstrations; DIR is not a run folder")
     res = push_dataset(
         args.dir,
         args.repo_id,
@@ -58,4 +79,30 @@ def run(args: argparse.Namespace) -> int:
         return 0
     hint = f' (load with revision="{res.branch}")' if res.branch else ""
     print(f"pushed {args.dir} to {res.url}: {len(res.files)} files, {res.bytes / 2**20:.1f} MiB{hint}")
+    return 0
+
+
+def _push_policy(args: argparse.Namespace) -> int:
+    from pixelds.policies.publish import push_policy
+
+    if args.large_folder:
+        raise ValueError("--large-folder is for datasets; a policy is a few files")
+    res = push_policy(
+        args.dir,
+        args.repo_id,
+        private=args.private,
+        branch=args.branch,
+        license=args.license,
+        dataset_repo_id=args.dataset,
+        dry_run=args.dry_run,
+    )
+    if args.dry_run:
+        print(res.notes[0])  # the model card
+        for f in res.files:
+            print(f"  {f}")
+        print(f"dry run: would upload {len(res.files)} files ({res.bytes / 2**20:.1f} MiB) to {res.url}")
+        return 0
+    hint = f' (load with revision="{res.branch}")' if res.branch else ""
+    print(f"pushed the policy of {args.dir} to {res.url}: {len(res.files)} files{hint}")
+    print(f'load it with pixelds.load_policy("{args.repo_id}") or pixelds eval {args.repo_id}')
     return 0

@@ -69,10 +69,11 @@ class PushResult:
     card_rendered: bool = False
     uploaded: bool = False
     notes: list[str] = field(default_factory=list)
+    repo_type: str = "dataset"
 
     @property
     def url(self) -> str:
-        base = f"https://huggingface.co/datasets/{self.repo_id}"
+        base = f"https://huggingface.co/{'datasets/' if self.repo_type == 'dataset' else ''}{self.repo_id}"
         return f"{base}/tree/{self.branch}" if self.branch else base
 
 

@@ -32,10 +32,11 @@ from pixelds.learning.collector import EnvPool
 from pixelds.learning.config import TrainConfig
 from pixelds.learning.datasets import prepare_datasets
 from pixelds.learning.evaluate import expert_policy, greedy_policy, run_episodes
+from pixelds.learning.network_source import resolve_network
 from pixelds.learning.networks import build_network, load_weights, save_network
 from pixelds.learning.policy import select_actions
 from pixelds.learning.prefill import load_dataset_episodes, prefill, resolve_dataset, selected_episodes
-from pixelds.learning.run_dir import RunDir, find_network
+from pixelds.learning.run_dir import RunDir
 from pixelds.learning.schedules import linear_schedule, online_lr, pretrain_lr, set_lr
 
 
@@ -97,7 +98,9 @@ class Trainer:
         retain_freed_memory()
         # A confident map-wide softmax over ~65k actions has probabilities below 1e-38, and their
         # gradients then run through every backward convolution as denormals, each one a slow microcode
-        # assist: a behaviour-cloning run here slowed from 0.85 to 6.7 s per update. Flush them to zero.
+        # assist: a behaviour-cloning run here slowed from 0.85 to 6.7 s per update. Flush them to zero,
+        # after numpy has measured (and cached) its float limits, which it cannot do with flushing on.
+        np.finfo(np.float32), np.finfo(np.float64)
         torch.set_flush_denormal(True)
         self._loss_log: list[dict] = []
         self._wall0 = -time.perf_counter()
@@ -226,7 +229,7 @@ class Trainer:
 
     def _load_init(self) -> None:
         try:
-            load_weights(self.net, find_network(self.cfg.init))
+            load_weights(self.net, resolve_network(self.cfg.init))
         except ValueError as exc:
             raise PixeldsError(f"init: {exc}") from None
         if self.target is not None:

@@ -32,9 +32,20 @@ def save_network(net: PixelQNetwork, path: str | Path, extra: dict[str, Any] | N
     """Write ``net`` to the folder ``path`` (created if needed); ``extra`` is stored in config.json."""
     folder = Path(path)
     folder.mkdir(parents=True, exist_ok=True)
+    save_weights(net, folder / WEIGHTS_FILE)
+    (folder / CONFIG_FILE).write_text(json.dumps(network_meta(net, extra), indent=2) + "\n")
+    return folder
+
+
+def save_weights(net: PixelQNetwork, file: str | Path) -> None:
+    """``net``'s tensors (on the CPU) as safetensors, tagged with the format and architecture."""
     state = {k: v.detach().to("cpu").contiguous() for k, v in net.state_dict().items()}
-    save_file(state, str(folder / WEIGHTS_FILE), metadata={"format": FORMAT, "arch": net.config.arch})
-    meta = {
+    save_file(state, str(file), metadata={"format": FORMAT, "arch": net.config.arch})
+
+
+def network_meta(net: PixelQNetwork, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What config.json says about ``net``: format tag and version, architecture, full config."""
+    return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "arch": net.config.arch,
@@ -43,8 +54,6 @@ def save_network(net: PixelQNetwork, path: str | Path, extra: dict[str, Any] | N
         "torch_version": torch.__version__,
         "extra": extra or {},
     }
-    (folder / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
-    return folder
 
 
 def read_checkpoint_config(path: str | Path) -> NetworkConfig:

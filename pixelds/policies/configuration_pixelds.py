@@ -1,0 +1,88 @@
+"""A pixelds network as a LeRobot policy config (type ``pixelds``).
+
+One ``config.json`` serves both readers: LeRobot's ``PreTrainedConfig.from_pretrained`` parses it into
+:class:`PixeldsConfig` (its ``type`` picks the class, every other key is a field), and pixelds'
+checkpoint reader takes the ``format`` / ``format_version`` / ``arch`` / ``config`` keys and ignores the
+rest. So a published policy folder is at once a pixelds network folder and a LeRobot policy folder.
+LeRobot finds the class by its module and class names (``configuration_pixelds.PixeldsConfig`` ->
+``modeling_pixelds.PixeldsPolicy``) once this module is imported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.optim.optimizers import AdamConfig
+
+from pixelds.learning.networks.checkpoint import FORMAT, FORMAT_VERSION, upgrade_v1_config
+from pixelds.learning.networks.config import NetworkConfig
+
+# The dataset features the network reads and the action it writes (pixelds/data/features.py).
+DEPTH, IN_HAND, STATE, ACTION = "observation.depth", "observation.in_hand", "observation.state", "action"
+
+
+@PreTrainedConfig.register_subclass("pixelds")
+@dataclass
+class PixeldsConfig(PreTrainedConfig):
+    device: str | None = "cpu"
+    format: str = FORMAT
+    format_version: int = FORMAT_VERSION
+    arch: str = "equi_unet"
+    config: dict[str, Any] = field(default_factory=dict)  # the NetworkConfig, as in a pixelds checkpoint
+    num_parameters: int = 0
+    torch_version: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)  # task and env options the network was trained on
+    lr: float = 1e-3  # only for LeRobot's optimizer preset
+
+    @classmethod
+    def from_meta(cls, meta: dict[str, Any]) -> PixeldsConfig:
+        """The config of a network from its pixelds ``config.json`` contents (``network_meta``)."""
+        net_cfg = NetworkConfig.from_dict(meta["config"])
+        p, s = net_cfg.pixels, net_cfg.in_hand_size
+        return cls(
+            arch=meta["arch"],
+            config=meta["config"],
+            num_parameters=int(meta.get("num_parameters", 0)),
+            torch_version=str(meta.get("torch_version", "")),
+            extra=dict(meta.get("extra", {})),
+            input_features={
+                DEPTH: PolicyFeature(type=FeatureType.VISUAL, shape=(1, p, p)),
+                IN_HAND: PolicyFeature(type=FeatureType.VISUAL, shape=(1, s, s)),
+                STATE: PolicyFeature(type=FeatureType.STATE, shape=(1,)),
+            },
+            output_features={ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(3,))},
+        )
+
+    def network_config(self) -> NetworkConfig:
+        if self.format != FORMAT or self.format_version not in (1, FORMAT_VERSION):
+            raise ValueError(
+                f"config.json: {self.format!r} version {self.format_version} is not a pixelds network"
+            )
+        data = upgrade_v1_config(self.config) if self.format_version == 1 else self.config
+        return NetworkConfig.from_dict(data)
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None  # one frame in, no history
+
+    @property
+    def action_delta_indices(self) -> None:
+        return None  # one action out, no chunk
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    def get_optimizer_preset(self) -> AdamConfig:
+        return AdamConfig(lr=self.lr)
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    def validate_features(self) -> None:
+        missing = [k for k in (DEPTH, IN_HAND, STATE) if k not in (self.input_features or {})]
+        if missing:
+            raise ValueError(f"pixelds policy: input features {missing} are missing")

@@ -1,0 +1,65 @@
+"""A pixelds network as a LeRobot ``PreTrainedPolicy``: ``PixeldsPolicy.from_pretrained(ID or folder)``
+rebuilds it through LeRobot's own loader and ``select_action`` maps a LeRobot observation batch to the
+greedy pixel action [row, col, rot].
+
+The weights file is the pixelds one (the network's own tensor names, no ``network.`` prefix), so the
+same ``model.safetensors`` loads with :func:`pixelds.learning.networks.load_network` too.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from lerobot.policies.pretrained import PreTrainedPolicy
+from safetensors.torch import load_file
+
+from pixelds.learning.losses import cross_entropy
+from pixelds.learning.networks import argmax_actions, build_network
+from pixelds.learning.networks.checkpoint import WEIGHTS_FILE, save_weights
+
+from .configuration_pixelds import ACTION, DEPTH, IN_HAND, STATE, PixeldsConfig
+
+
+class PixeldsPolicy(PreTrainedPolicy):
+    config_class = PixeldsConfig
+    name = "pixelds"
+
+    def __init__(self, config: PixeldsConfig, **kwargs):
+        super().__init__(config)
+        self.network = build_network(config.network_config())
+
+    def _inputs(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        def planes(x: torch.Tensor) -> torch.Tensor:  # (B, 1, H, W) camera layout or (B, H, W)
+            return x.squeeze(1) if x.dim() == 4 else x
+
+        return planes(batch[DEPTH]).float(), planes(batch[IN_HAND]).float(), batch[STATE].reshape(-1).float()
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, torch.Tensor], **kwargs) -> torch.Tensor:
+        actions, _ = argmax_actions(self.network.q_all(*self._inputs(batch)))
+        return actions
+
+    def predict_action_chunk(self, batch: dict[str, torch.Tensor], **kwargs) -> torch.Tensor:
+        return self.select_action(batch).unsqueeze(1)
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict]:
+        """Behaviour cloning: cross-entropy of the batch's (expert) ``action`` over the whole Q map."""
+        q = self.network.q_all(*self._inputs(batch))
+        loss = cross_entropy(q, batch[ACTION].reshape(-1, 3).long()).mean()
+        return loss, {"loss_ce": float(loss.detach())}
+
+    def get_optim_params(self):
+        return self.network.parameters()
+
+    def reset(self) -> None:
+        pass  # no observation history or action queue
+
+    def _save_pretrained(self, save_directory: Path) -> None:
+        self.config._save_pretrained(save_directory)
+        save_weights(self.network, Path(save_directory) / WEIGHTS_FILE)
+
+    @classmethod
+    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
+        model.network.load_state_dict(load_file(model_file), strict=True)  # a missing tensor is an error
+        return model.to(map_location)

@@ -1,0 +1,196 @@
+"""Trained policies outside their run: publish a run as a Hub model repo (the Hub mocked), load it back
+by id with pixelds and with LeRobot's own loader, act with it, evaluate it and start a recipe from it."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+from fakehub import SECRET
+
+import pixelds
+from pixelds.cli.main import main
+from pixelds.learning.config import TrainConfig
+from pixelds.learning.networks import load_network, read_checkpoint_config
+from pixelds.learning.run_dir import find_network
+from pixelds.learning.trainer import train
+from pixelds.policies.publish import push_policy, stage_policy
+from pixelds.typed_config import from_dict
+
+TARGET = "alice/bs2-policy"
+ENV = {"num_cubes": 2}
+
+
+def _tiny_config(**over) -> dict:
+    cfg = {
+        "name": "policy-test",
+        "task": "block_stacking",
+        "env": ENV,
+        "network": {"arch": "unet", "unet_channels": 8},
+        "algo": {"name": "dqn", "lr": 1e-3, "batch_size": 4},
+        "online": {"episodes": 2, "workers": 0, "updates_per_step": 1.0},
+        "eval": {"every": 1, "episodes": 1, "final_episodes": 3},
+    }
+    cfg.update(over)
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("policy") / "run"
+    train(from_dict(TrainConfig, _tiny_config()), root, progress=False)
+    return root
+
+
+def _states(n: int = 3) -> list[dict]:
+    env = pixelds.make("block_stacking", **ENV)
+    states = []
+    for seed in range(n):
+        obs, info = env.reset(seed=1_000_000_000 + seed)
+        states.append(obs)
+        obs, *_ = env.step(info["expert_action"])
+        states.append(obs)  # holding the first cube
+    env.close()
+    return states
+
+
+def _run_actions(run: Path, states: list[dict]) -> np.ndarray:
+    from pixelds.learning.policy import states_to_tensors
+
+    net = load_network(find_network(run)).eval()
+    with torch.no_grad():
+        acts, _ = net.greedy(*states_to_tensors(states, torch.device("cpu")))
+    return acts.numpy()
+
+
+def test_staged_repo_is_a_lerobot_policy_and_a_pixelds_network(run, tmp_path):
+    from lerobot.configs.policies import PreTrainedConfig
+
+    from pixelds.policies import PixeldsConfig
+
+    files = stage_policy(run, tmp_path, TARGET)
+    assert files == ["README.md", "config.json", "eval_info.json", "learning_curve.png", "metrics.csv",
+                     "model.safetensors", "train_config.yaml"]  # fmt: skip
+    meta = json.loads((tmp_path / "config.json").read_text())
+    assert meta["type"] == "pixelds" and meta["extra"] == {"task": "block_stacking", "env": ENV}
+    lerobot_cfg = PreTrainedConfig.from_pretrained(tmp_path)
+    assert isinstance(lerobot_cfg, PixeldsConfig)
+    assert lerobot_cfg.input_features["observation.depth"].shape == (1, 90, 90)
+    assert read_checkpoint_config(tmp_path) == load_network(find_network(run)).config
+
+
+def test_card_states_the_held_out_result_with_front_matter(run, tmp_path):
+    stage_policy(run, tmp_path, TARGET, dataset_repo_id=None)
+    text = (tmp_path / "README.md").read_text()
+    info = json.loads((run / "eval_info.json").read_text())
+    assert text.startswith("---\n")
+    front = yaml.safe_load(text.split("---\n")[1])
+    assert front["library_name"] == "pixelds" and "lerobot" in front["tags"]
+    metric = front["model-index"][0]["results"][0]["metrics"][0]
+    assert metric["type"] == "success_rate" and metric["value"] == pytest.approx(info["pc_success"])
+    assert f"**{info['pc_success']:.1f}%**" in text and f"| {info['n_episodes']} |" in text
+    assert "pixelds.load_policy" in text and f"pixelds eval {TARGET}" in text
+    assert "no demonstrations" in text  # the run learned online from scratch
+    assert "![learning curve](learning_curve.png)" in text
+
+
+def test_push_then_load_by_id_gives_the_same_actions(run, hub, token, capsys):
+    assert main(["push", str(run), "--repo-id", TARGET]) == 0
+    assert "pushed the policy" in capsys.readouterr().out
+    up = hub.kwargs("upload_folder")
+    assert up["repo_type"] == "model" and up["repo_id"] == TARGET
+    assert hub.kwargs("create_repo")["repo_type"] == "model"
+    assert {"config.json", "model.safetensors", "README.md"} <= set(hub.uploaded)
+
+    states = _states()
+    want = _run_actions(run, states)
+    policy = pixelds.load_policy(TARGET)
+    assert policy.task == "block_stacking" and policy.env_config["num_cubes"] == 2
+    np.testing.assert_array_equal(policy.act_batch(states), want)
+    np.testing.assert_array_equal(policy.act(states[0]), want[0])
+    assert policy.q_values(states[0]).shape == (8, 90, 90)
+
+    from pixelds.policies import PixeldsPolicy
+
+    lerobot_policy = PixeldsPolicy.from_pretrained(TARGET)  # LeRobot's loader, through the mocked Hub
+    batch = {
+        "observation.depth": torch.as_tensor(np.stack([s["depth"] for s in states]))[:, None],
+        "observation.in_hand": torch.as_tensor(np.stack([s["in_hand"] for s in states]))[:, None],
+        "observation.state": torch.as_tensor([[float(s["holding"])] for s in states]),
+    }
+    np.testing.assert_array_equal(lerobot_policy.select_action(batch).numpy(), want)
+    assert SECRET not in capsys.readouterr().out
+
+
+def test_loaded_policy_drives_its_environment(run):
+    policy = pixelds.load_policy(run)
+    env = policy.make_env()
+    obs, info = env.reset(seed=1_000_000_000)
+    for _ in range(3):
+        obs, reward, terminated, truncated, info = env.step(policy.act(obs))
+        if terminated or truncated:
+            break
+    assert env.unwrapped.config.num_cubes == 2
+    env.close()
+
+
+def test_eval_and_recipe_init_accept_a_hub_id(run, hub, token, tmp_path, capsys):
+    push_policy(run, TARGET, log=lambda _: None)
+    out = tmp_path / "eval.json"
+    assert main(["eval", TARGET, "--episodes", "2", "--no-reference", "--out", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["task"] == "block_stacking" and res["n_episodes"] == 2 and res["env"]["num_cubes"] == 2
+
+    cfg = _tiny_config(init=TARGET, online={"episodes": 0}, eval={"final_episodes": 0})
+    train(from_dict(TrainConfig, cfg), tmp_path / "from_hub", progress=False)
+    started = load_network(find_network(tmp_path / "from_hub")).state_dict()
+    published = load_network(find_network(run)).state_dict()
+    assert all(torch.equal(started[k], published[k]) for k in published)
+
+
+def test_lerobot_forward_is_the_behaviour_cloning_loss(run, tmp_path):
+    from pixelds.policies import PixeldsPolicy
+
+    stage_policy(run, tmp_path, TARGET)
+    policy = PixeldsPolicy.from_pretrained(tmp_path)
+    states = _states(2)
+    batch = {
+        "observation.depth": torch.as_tensor(np.stack([s["depth"] for s in states])),
+        "observation.in_hand": torch.as_tensor(np.stack([s["in_hand"] for s in states])),
+        "observation.state": torch.as_tensor([[float(s["holding"])] for s in states]),
+        "action": torch.as_tensor(_run_actions(run, states)),
+    }
+    policy.train()
+    loss, info = policy.forward(batch)
+    loss.backward()
+    assert torch.isfinite(loss) and info["loss_ce"] == pytest.approx(float(loss.detach()))
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in policy.get_optim_params())
+
+
+def test_dry_run_prints_the_card_and_needs_no_token(run, hub, monkeypatch, capsys):
+    monkeypatch.delenv("HF_TOKEN", raising=False)
+    assert main(["push", str(run), "--repo-id", TARGET, "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "model-index" in out and "would upload 7 files" in out
+    assert hub.calls == []
+
+
+def test_unfinished_run_and_unknown_repo_are_one_line_errors(run, hub, token, tmp_path, capsys):
+    unfinished = tmp_path / "unfinished"
+    shutil.copytree(run, unfinished)
+    (unfinished / "eval_info.json").unlink()
+    assert main(["push", str(unfinished), "--repo-id", TARGET]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no eval_info.json" in err
+    assert "upload_folder" not in hub.names()
+
+    assert main(["eval", "bob/nothing-here", "--episodes", "1"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no such model on the Hub" in err
+    with pytest.raises(ValueError, match="not a Hub model id"):
+        pixelds.load_policy(tmp_path / "missing" / "folder")
