@@ -130,3 +130,20 @@ def test_a_python_network_config_with_another_action_space_than_the_env_is_refus
     with pytest.raises(ConfigError, match="differs from env"):
         TrainConfig(network=network_config("unet", pixels=64))
     assert TrainConfig(env=from_dict(TrainConfig, {"env": {"pixels": 64}}).env).network.pixels == 64
+
+
+def test_run_folders_written_before_per_algorithm_temperatures_compare_as_what_they_ran(tmp_path):
+    """They hold temperature 1.0 for every algorithm: DAgger's own (so still the recipe's run), not
+    ADET+Q*'s own 0.1 (so the recipe's run today is another one)."""
+    from pixelds.learning.algorithms import ALGORITHMS
+    from pixelds.learning.recipes import load_recipe, resolve
+    from pixelds.learning.run_dir import RunDir
+
+    assert ALGORITHMS["adet_qstar"].temperature == 0.1 and ALGORITHMS["dagger"].temperature == 1.0
+    recipe, v1 = "thesis_cpu/4.3_block_stacking", "network.v1_activations=true"
+    root = Path(__file__).parents[1] / "results/thesis_cpu/block_stacking"
+    run = RunDir(shutil.copytree(root / "adet_qstar/seed-0", tmp_path / "adet_qstar"))
+    assert not run.belongs_to(resolve(load_recipe(recipe, [v1]), "adet_qstar", 0))
+    assert run.belongs_to(resolve(load_recipe(recipe, [v1, "algo.temperature=1.0"]), "adet_qstar", 0))
+    dagger = RunDir(shutil.copytree(root / "dagger/seed-0", tmp_path / "dagger"))
+    assert dagger.belongs_to(resolve(load_recipe(recipe, [v1, "algo.temperature=1.0"]), "dagger", 0))

@@ -27,6 +27,11 @@ class Algorithm:
     exploration: str = "noise"  # "noise" (thesis Alg. 6) | "guided" (eq. 3.11) | "none"
     expert_fraction: float | None = None  # share of expert transitions in each minibatch (None: uniform)
     dqn_family: bool = False  # thesis batch size 32 (DQN variants) or 16 (the others)
+    # Softmax temperature of the cross-entropy (algo.temperature overrides it). Beside a value term whose
+    # targets lie in [0, 1], the map-wide softmax over |A| = 64,800 actions needs the expert's logit about
+    # ln|A| = 11 above the rest; at temperature 1 only Q values far outside [0, 1] achieve that, and the two
+    # terms pull the map apart. At about 1 / ln|A| both fit on the same scale.
+    temperature: float = 1.0
 
     @property
     def uses_target_network(self) -> bool:
@@ -77,6 +82,7 @@ ALGORITHMS: dict[str, Algorithm] = {
             imitation="ce",
             exploration="guided",
             expert_fraction=0.5,
+            temperature=0.1,
         ),
         Algorithm(
             "adet_qstar",
@@ -85,6 +91,7 @@ ALGORITHMS: dict[str, Algorithm] = {
             imitation="ce",
             exploration="guided",
             expert_fraction=0.5,
+            temperature=0.1,
         ),
         Algorithm(
             "sdqfd",

@@ -45,7 +45,7 @@ class AlgoSection:
     batch_size: int | None = None  # None: 32 for DQN variants, 16 for the others (thesis)
     target_update: int = 100  # updates between target-network syncs
     ce_weight: float = 0.1  # ADET w: weight of the imitation term
-    temperature: float = 1.0  # ADET softmax temperature
+    temperature: float | None = None  # cross-entropy softmax temperature (None: the algorithm's own)
     margin: float = 0.1  # DQfD / SDQfD margin
     expert_fraction: float | None = None  # share of expert transitions per batch (None: the algorithm's)
     grad_clip: float = 10.0
@@ -164,6 +164,8 @@ class TrainConfig:
         for key, name in (("algo.name", self.algo.name), ("pretrain.algo", self.pretrain.algo)):
             if name is not None and name not in ALGORITHMS:
                 raise ConfigError(f"{key}: unknown algorithm {name!r}; valid: {', '.join(ALGORITHMS)}")
+        if self.algo.temperature is not None and not self.algo.temperature > 0:
+            raise ConfigError("algo.temperature: must be > 0 (or null for the algorithm's own)")
         if self.algo.stage_weight < 0:
             raise ConfigError("algo.stage_weight: must be >= 0")
         if self.algo.stage_weight > 0 and not getattr(net, "stage_head", False):

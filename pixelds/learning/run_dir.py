@@ -42,7 +42,17 @@ EXECUTION_KEYS = ("threads", "seeds", "variants")
 
 
 def _identity(config: dict) -> dict:
-    return {k: v for k, v in config.items() if k not in EXECUTION_KEYS}
+    """What a run computes: execution keys dropped, and a temperature that is every phase algorithm's
+    own default written as the default (None), as configs written before that default existed hold it."""
+    from pixelds.learning.algorithms import ALGORITHMS
+
+    out = {k: v for k, v in config.items() if k not in EXECUTION_KEYS}
+    algo = dict(out.get("algo") or {})
+    phases = {algo.get("name"), (out.get("pretrain") or {}).get("algo") or algo.get("name")}
+    own = {ALGORITHMS[n].temperature for n in phases if n in ALGORITHMS}
+    if algo.get("temperature") is not None and own == {algo["temperature"]}:
+        out["algo"] = {**algo, "temperature": None}
+    return out
 
 
 def _with_defaults(cls: type, stored: dict) -> dict:

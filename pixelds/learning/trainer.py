@@ -164,8 +164,9 @@ class Trainer:
         if aug.per_batch or (online and aug.per_batch_online):
             batch, _ = augment_batch(batch, self.env_cfg.action_space, self._augment_rng, aug.max_shift)
         tb = TensorBatch.from_numpy(batch, self.device)
+        temperature = cfg.temperature if cfg.temperature is not None else algo.temperature
         loss, terms, errors = compute_loss(
-            algo, net, target, tb, cfg.gamma, cfg.ce_weight, cfg.temperature, cfg.margin, cfg.stage_weight
+            algo, net, target, tb, cfg.gamma, cfg.ce_weight, temperature, cfg.margin, cfg.stage_weight
         )
         opt.zero_grad(set_to_none=True)
         loss.backward()
