@@ -137,3 +137,34 @@ def iter_episode_frames(
                 carry, carry_ep = {n: [arrays[n][lo:hi]] for n in names}, e
     if carry is not None:
         yield flush()
+
+
+def read_episode(
+    root: str | Path, info: dict, episode: int, names: list[str] | None = None
+) -> dict[str, np.ndarray]:
+    """The stored frames of one episode (``episode_index``), frame-ordered, as ``EpisodeRecord.frames``
+    holds them: every schema feature, or only ``names``. Reads only that episode's rows of its file."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from pixelds.data.layout import DatasetPaths, parquet_files
+    from pixelds.errors import PixeldsError
+
+    paths = DatasetPaths(Path(root))
+    eps = pa.concat_tables(
+        pq.read_table(f, columns=["episode_index", "data/chunk_index", "data/file_index"])
+        for f in parquet_files(paths.meta / "episodes")
+    ).to_pylist()
+    row = next((r for r in eps if r["episode_index"] == episode), None)
+    if row is None:
+        raise PixeldsError(f"{paths.root} has no episode {episode} (it has {len(eps)}: 0..{len(eps) - 1})")
+    feats = info["features"]
+    shapes = {
+        n: (feats[n]["dtype"], tuple(feats[n]["shape"]))
+        for n in (names or [n for n in feature_table(1, 1) if n in feats])
+    }
+    rel = info["data_path"].format(chunk_index=row["data/chunk_index"], file_index=row["data/file_index"])
+    table = pq.read_table(
+        paths.root / rel, columns=[*shapes, "frame_index"], filters=[("episode_index", "==", episode)]
+    ).sort_by("frame_index")
+    return {n: column_to_numpy(table.column(n), d, s) for n, (d, s) in shapes.items()}

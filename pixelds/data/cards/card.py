@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pixelds.data.cards.preview import read_episode, render_preview
+from pixelds.data.cards.preview import render_preview
 from pixelds.data.cards.templates import (
     TEMPLATES_DIR,
     TemplateError,
@@ -460,7 +460,6 @@ __all__ = [
     "expand_includes",
     "fill_placeholders",
     "load_dataset_meta",
-    "read_episode",
     "render_card",
     "render_preview",
     "render_template",

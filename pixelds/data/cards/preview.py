@@ -11,56 +11,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
-
-from pixelds.data.layout import DatasetPaths, atomic_path, parquet_files
-from pixelds.errors import PixeldsError
-
-
-def _as_array(table, name: str, shape: tuple[int, ...]) -> np.ndarray:
-    """A fixed-shape array column as one numpy array (works with or without datasets' extension types)."""
-    import pyarrow as pa
-
-    col = table.column(name).combine_chunks()
-    if isinstance(col, pa.ExtensionArray):
-        col = col.storage
-    while (
-        pa.types.is_list(col.type)
-        or pa.types.is_fixed_size_list(col.type)
-        or pa.types.is_large_list(col.type)
-    ):
-        col = col.flatten()
-    return col.to_numpy(zero_copy_only=False).reshape((len(table), *shape))
-
-
-def read_episode(root: str | Path, info: dict, episode: int = 0) -> dict[str, np.ndarray]:
-    """The stored frames of one episode, frame-ordered: depth, action, state, tau_star, is_last, success."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    paths = DatasetPaths(Path(root))
-    eps = pa.concat_tables(
-        pq.read_table(f, columns=["episode_index", "data/chunk_index", "data/file_index"])
-        for f in parquet_files(paths.meta / "episodes")
-    ).to_pylist()
-    row = next((r for r in eps if r["episode_index"] == episode), None)
-    if row is None:
-        raise PixeldsError(f"{paths.root} has no episode {episode}")
-    rel = info["data_path"].format(chunk_index=row["data/chunk_index"], file_index=row["data/file_index"])
-    cols = ["frame_index", "observation.depth", "action", "observation.state", "tau_star", "is_last"]
-    table = pq.read_table(
-        paths.root / rel, columns=[*cols, "next.success"], filters=[("episode_index", "==", episode)]
-    )
-    table = table.sort_by("frame_index")
-    depth_shape = tuple(info["features"]["observation.depth"]["shape"])
-    return {
-        "depth": _as_array(table, "observation.depth", depth_shape),
-        "action": _as_array(table, "action", (3,)),
-        "holding": table.column("observation.state").to_numpy() > 0.5,
-        "tau_star": table.column("tau_star").to_numpy(),
-        "is_last": table.column("is_last").to_numpy(zero_copy_only=False),
-        "success": table.column("next.success").to_numpy(zero_copy_only=False),
-    }
+from pixelds.data.layout import atomic_path
+from pixelds.data.reading import read_episode
 
 
 def render_preview(root: str | Path, out: str | Path, info: dict, meta: dict, max_cols: int = 8) -> Path:
@@ -74,7 +26,16 @@ def render_preview(root: str | Path, out: str | Path, info: dict, meta: dict, ma
 
     from pixelds.viz.episode import draw_action
 
-    ep = read_episode(root, info, 0)
+    frames = read_episode(root, info, 0, ["observation.depth", "action", "observation.state", "tau_star",
+                                          "is_last", "next.success"])  # fmt: skip
+    ep = {
+        "depth": frames["observation.depth"],
+        "action": frames["action"],
+        "holding": frames["observation.state"][:, 0] > 0.5,
+        "tau_star": frames["tau_star"][:, 0],
+        "is_last": frames["is_last"][:, 0],
+        "success": frames["next.success"][:, 0],
+    }
     n = len(ep["depth"])
     cols = min(n, max_cols)
     rows = math.ceil(n / cols)
