@@ -130,11 +130,14 @@ def test_pick_ignores_in_hand_and_place_uses_it(net):
 
 
 def test_filters_start_at_he_scale_so_the_signal_survives_the_depth(net):
+    from pixelds.learning.networks.equi_unet import HEAD_INIT_SCALE
+
     convs = [m for m in net.pick.modules() if isinstance(m, SteerableConv)]
     for conv in convs:
         weight, _ = conv.filters()
         fan_in = weight[0].numel()
-        assert weight.std().item() == pytest.approx(math.sqrt(2.0 / fan_in), rel=1e-3)
+        he = math.sqrt(2.0 / fan_in) * (HEAD_INIT_SCALE if conv is net.pick.head else 1.0)
+        assert weight.std().item() == pytest.approx(he, rel=1e-3)
     depth, _ = scene(4, 90)
     net.eval()
     with torch.no_grad():
@@ -277,3 +280,19 @@ def test_stage_options_are_checked():
         from_dict(TrainConfig, base)
     base["network"]["stage_head"] = True
     assert from_dict(TrainConfig, base).algo.stage_weight == 1.0
+
+
+def test_every_seed_starts_from_a_nearly_flat_q_map():
+    # At the He scale the untrained map's spread differed 4x between seeds (std 0.19 / 0.82 / 0.21 on
+    # block_stacking scenes); the head's 1/100 start makes every seed's softmax nearly uniform.
+    depth, in_hand = scene(4, 90)
+    holding = torch.zeros(4)
+    for seed in range(3):
+        torch.manual_seed(seed)
+        net = build_network(network_config(arch="equi_unet"))
+        with torch.no_grad():
+            q = net.q_all(depth, in_hand, holding).reshape(4, -1)
+        assert q.std(dim=1).max() < 0.02, seed
+        uniform = math.log(q.shape[1])
+        ce = -torch.log_softmax(q / 0.1, dim=1)[:, 0]  # any action's cross-entropy at temperature 0.1
+        assert (ce - uniform).abs().max() < 0.5, seed
