@@ -296,3 +296,10 @@ def test_every_seed_starts_from_a_nearly_flat_q_map():
         uniform = math.log(q.shape[1])
         ce = -torch.log_softmax(q / 0.1, dim=1)[:, 0]  # any action's cross-entropy at temperature 0.1
         assert (ce - uniform).abs().max() < 0.5, seed
+
+
+def test_the_format_1_network_keeps_its_he_scale_head():
+    torch.manual_seed(1)
+    v1 = build_network(network_config(arch="equi_unet", v1_activations=True))
+    weight, _ = v1.pick.head.filters()
+    assert weight.std().item() == pytest.approx(math.sqrt(2.0 / weight[0].numel()), rel=1e-3)

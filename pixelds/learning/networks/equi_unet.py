@@ -19,7 +19,8 @@ Group and fields (library: e2cnn, which builds the steerable filter bases; see t
 * Activations are leaky ReLUs (slope 0.01), and each decoder level applies FiLM after its activation:
   a FiLM shift before it can drive a whole level below zero, where the map goes flat and no gradient
   reaches it again; the leak keeps a unit that went negative trainable.
-* The Q head starts at 1/100 of the He scale, so every seed begins from a nearly flat map.
+* The Q head starts at 1/100 of the He scale, so every seed begins from a nearly flat map (the
+  format-1 network, ``v1_activations``, keeps the He-scale head it was trained with).
 * Optional stage head (``stage_head``): a linear map from the invariant context to tau*, trained as an
   auxiliary loss, so the context has to carry how far the task has come (not only what is where).
 * Conditioning stays invariant: the in-hand image is taken in the gripper frame, so rotating scene and
@@ -183,8 +184,10 @@ class EquiUNetPrimitive(PrimitiveQNet):
             self.cond[-1].weight.mul_(0.1)  # near-identity FiLM at the start, as in ``unet``
             # The Q map starts nearly flat (its softmax near uniform) on every seed: at the He scale its
             # spread differed 4x between seeds, and a map far outside the value targets' [0, 1] made the
-            # value term's first updates flatten the decoder instead of ranking actions.
-            self.head.conv.weights.mul_(HEAD_INIT_SCALE)
+            # value term's first updates flatten the decoder instead of ranking actions. The format-1
+            # network keeps its He-scale head, so it still trains as it did.
+            if not config.v1_activations:
+                self.head.conv.weights.mul_(HEAD_INIT_SCALE)
 
     def _act(self, x: torch.Tensor) -> torch.Tensor:
         # Pointwise, so equivariant on regular fields.
