@@ -15,6 +15,7 @@ from fakehub import SECRET
 
 import pixelds
 from pixelds.cli.main import main
+from pixelds.errors import PixeldsError
 from pixelds.learning.config import TrainConfig
 from pixelds.learning.networks import load_network, read_checkpoint_config
 from pixelds.learning.run_dir import find_network
@@ -34,7 +35,7 @@ def _tiny_config(**over) -> dict:
         "network": {"arch": "unet", "unet_channels": 8},
         "algo": {"name": "dqn", "lr": 1e-3, "batch_size": 4},
         "online": {"episodes": 2, "workers": 0, "updates_per_step": 1.0},
-        "eval": {"every": 1, "episodes": 1, "final_episodes": 3},
+        "eval": {"every": 1, "episodes": 1, "final_episodes": 3, "valid_episodes": 1},
     }
     cfg.update(over)
     return cfg
@@ -92,16 +93,20 @@ def test_card_states_the_held_out_result_with_front_matter(run, tmp_path):
     front = yaml.safe_load(text.split("---\n")[1])
     assert front["library_name"] == "pixelds" and "lerobot" in front["tags"]
     metric = front["model-index"][0]["results"][0]["metrics"][0]
-    assert metric["type"] == "success_rate" and metric["value"] == pytest.approx(info["pc_success"])
+    assert metric["type"] == "success_rate" and metric["value"] == pytest.approx(
+        info["pc_success"], abs=0.005
+    )
     assert f"**{info['pc_success']:.1f}%**" in text and f"| {info['n_episodes']} |" in text
     assert "pixelds.load_policy" in text and f"pixelds eval {TARGET}" in text
     assert "no demonstrations" in text  # the run learned online from scratch
     assert "![learning curve](learning_curve.png)" in text
 
 
-def test_push_then_load_by_id_gives_the_same_actions(run, hub, token, capsys):
+def test_push_then_load_by_id_gives_the_same_actions(run, hub, token, capfd):
     assert main(["push", str(run), "--repo-id", TARGET]) == 0
-    assert "pushed the policy" in capsys.readouterr().out
+    out, err = capfd.readouterr()
+    assert "pushed the policy" in out and SECRET not in out + err
+    assert not any(SECRET.encode() in content for content in hub.uploaded.values())
     up = hub.kwargs("upload_folder")
     assert up["repo_type"] == "model" and up["repo_id"] == TARGET
     assert hub.kwargs("create_repo")["repo_type"] == "model"
@@ -111,6 +116,8 @@ def test_push_then_load_by_id_gives_the_same_actions(run, hub, token, capsys):
     want = _run_actions(run, states)
     policy = pixelds.load_policy(TARGET)
     assert policy.task == "block_stacking" and policy.env_config["num_cubes"] == 2
+    # The run reports its best network on the selection seeds, and that is the one published.
+    assert find_network(run).name == "best" and pixelds.load_policy(run).folder.name == "best"
     np.testing.assert_array_equal(policy.act_batch(states), want)
     np.testing.assert_array_equal(policy.act(states[0]), want[0])
     assert policy.q_values(states[0]).shape == (8, 90, 90)
@@ -124,7 +131,9 @@ def test_push_then_load_by_id_gives_the_same_actions(run, hub, token, capsys):
         "observation.state": torch.as_tensor([[float(s["holding"])] for s in states]),
     }
     np.testing.assert_array_equal(lerobot_policy.select_action(batch).numpy(), want)
-    assert SECRET not in capsys.readouterr().out
+    from lerobot.policies.factory import get_policy_class
+
+    assert get_policy_class("pixelds") is PixeldsPolicy
 
 
 def test_loaded_policy_drives_its_environment(run):
@@ -153,27 +162,39 @@ def test_eval_and_recipe_init_accept_a_hub_id(run, hub, token, tmp_path, capsys)
     assert all(torch.equal(started[k], published[k]) for k in published)
 
 
-def test_lerobot_forward_is_the_behaviour_cloning_loss(run, tmp_path):
+def test_lerobot_forward_is_the_behaviour_cloning_loss_on_labelled_frames(run, tmp_path):
+    from pixelds.learning.losses import cross_entropy
     from pixelds.policies import PixeldsPolicy
 
     stage_policy(run, tmp_path, TARGET)
     policy = PixeldsPolicy.from_pretrained(tmp_path)
     states = _states(2)
+    labels = torch.as_tensor(_run_actions(run, states))
+    labels[1] = -1  # a frame without an expert label (the goal, an episode's last frame)
     batch = {
         "observation.depth": torch.as_tensor(np.stack([s["depth"] for s in states])),
         "observation.in_hand": torch.as_tensor(np.stack([s["in_hand"] for s in states])),
         "observation.state": torch.as_tensor([[float(s["holding"])] for s in states]),
-        "action": torch.as_tensor(_run_actions(run, states)),
+        "action": torch.full_like(labels, -1),
+        "action_expert": labels,
     }
     policy.train()
     loss, info = policy.forward(batch)
     loss.backward()
-    assert torch.isfinite(loss) and info["loss_ce"] == pytest.approx(float(loss.detach()))
+    keep = [0, 2, 3]
+    with torch.no_grad():
+        q = policy.network.q_all(*policy._inputs({k: v[keep] for k, v in batch.items()}))
+        want = cross_entropy(q, labels[keep]).mean()
+    assert info["labelled"] == 3 and float(loss.detach()) == pytest.approx(float(want), rel=1e-5)
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in policy.get_optim_params())
 
 
-def test_dry_run_prints_the_card_and_needs_no_token(run, hub, monkeypatch, capsys):
+def test_dry_run_prints_the_card_and_needs_no_token(run, hub, monkeypatch, tmp_path, capsys):
+    import huggingface_hub.constants as constants
+
     monkeypatch.delenv("HF_TOKEN", raising=False)
+    monkeypatch.delenv("HUGGING_FACE_HUB_TOKEN", raising=False)
+    monkeypatch.setattr(constants, "HF_TOKEN_PATH", str(tmp_path / "no-token-file"))
     assert main(["push", str(run), "--repo-id", TARGET, "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert "model-index" in out and "would upload 7 files" in out
@@ -194,3 +215,37 @@ def test_unfinished_run_and_unknown_repo_are_one_line_errors(run, hub, token, tm
     assert len(err.splitlines()) == 1 and "no such model on the Hub" in err
     with pytest.raises(ValueError, match="not a Hub model id"):
         pixelds.load_policy(tmp_path / "missing" / "folder")
+
+
+def test_push_refuses_a_run_trained_past_its_evaluation_and_a_dataset_it_did_not_use(
+    run, hub, token, tmp_path, capsys
+):
+    moved = tmp_path / "moved"
+    shutil.copytree(run, moved)
+    ckpts = moved / "checkpoints"
+    latest = (ckpts / "LATEST").read_text().strip()
+    newer = "ckpt-999999999-9999999"
+    shutil.copytree(ckpts / latest, ckpts / newer)
+    (ckpts / "LATEST").write_text(newer + "\n")
+    assert main(["push", str(moved), "--repo-id", TARGET]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "is not the network eval_info.json reports" in err
+    assert main(["push", str(run), "--repo-id", TARGET, "--dataset", "alice/demos"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "trained from 0 datasets" in err
+    assert "upload_folder" not in hub.names()
+
+
+def test_foreign_and_unreachable_repos_are_one_line_errors(hub, tmp_path, capsys):
+    from huggingface_hub.errors import LocalEntryNotFoundError
+
+    hub.repos.add("bob/act-policy")  # a LeRobot policy of another kind
+    hub.uploaded["config.json"] = json.dumps({"type": "act", "chunk_size": 100}).encode()
+    assert main(["eval", "bob/act-policy", "--episodes", "1"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not a pixelds policy repo" in err
+    assert [k["filename"] for n, k in hub.calls if n == "hf_hub_download"] == ["config.json"]  # no weights
+
+    hub.fail["hf_hub_download"] = LocalEntryNotFoundError("offline")
+    with pytest.raises(PixeldsError, match="not in the Hugging Face cache and the Hub cannot be reached"):
+        pixelds.load_policy("bob/act-policy")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+import math
 import re
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from pixelds.cli.main import main
 from pixelds.data.generate import generate
 from pixelds.data.reading import read_episode
 from pixelds.data.spec import GenerationSpec
+from pixelds.errors import PixeldsError
 from pixelds.learning.networks import build_network, network_config
 from pixelds.policies.loading import Policy
 from pixelds.viz.view import episode_page, write_page
@@ -83,14 +85,43 @@ def test_policy_view_is_the_policys_greedy_action_on_each_stored_state(dataset, 
     assert f"the expert's in {agree} of {labelled} states" in html.unescape(page)
 
 
+class ExpertLike:
+    """A policy whose Q map peaks at the dataset's expert action in every stored state."""
+
+    def __init__(self, policy: Policy, frames: dict) -> None:
+        self.task, self.network, self.source = policy.task, policy.network, "expert-like"
+        depth, labels = frames["observation.depth"], frames["action_expert"]
+        self.labels = {depth[t].tobytes(): labels[t] for t in range(len(depth))}
+
+    def q_values(self, obs: dict) -> np.ndarray:
+        q = np.zeros((8, 90, 90), dtype=np.float32)
+        row, col, rot = self.labels[obs["depth"].tobytes()]
+        if row >= 0:
+            q[rot, row, col] = 5.0
+        return q
+
+
+def test_a_policy_that_agrees_with_the_expert_is_shown_agreeing(dataset, policy):
+    f = _frames(dataset, 2)
+    page = html.unescape(episode_page(dataset, 2, ExpertLike(policy, f)))
+    labelled = int((f["action_expert"] >= 0).all(axis=1).sum())
+    assert f"the expert's in {labelled} of {labelled} states" in page
+    assert page.count("rank 1 of 64,800") == labelled and page.count("(agrees)") == labelled
+    p = math.exp(5) / (math.exp(5) + 64_799)
+    assert f"softmax p {p:.3f}" in page
+
+
 def test_mismatched_policy_bad_episode_and_folder_are_one_line_errors(dataset, policy, tmp_path, capsys):
     other = Policy(network=policy.network, task="house_building_1", source="x")
-    with pytest.raises(Exception, match="trained on 'house_building_1'"):
+    with pytest.raises(PixeldsError, match="trained on 'house_building_1'"):
         episode_page(dataset, 0, other)
+    small = build_network(network_config("unet", unet_channels=8, pixels=64))
+    with pytest.raises(PixeldsError, match="action space differs"):
+        episode_page(dataset, 0, Policy(network=small, task="block_stacking", source="y"))
     assert main(["view", str(dataset), "--episode", "7", "--out", str(tmp_path / "v.html")]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "no episode 7" in err
-    with pytest.raises(Exception, match="does not exist"):
+    with pytest.raises(PixeldsError, match="does not exist"):
         write_page(dataset, tmp_path / "missing" / "v.html", 0)
     out = tmp_path / "v.html"
     assert main(["view", str(dataset), "--episode", "2", "--out", str(out)]) == 0

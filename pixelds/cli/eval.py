@@ -17,7 +17,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="a run folder, a checkpoint folder, a network folder (config.json), or a Hub model id "
         "(namespace/name, published with pixelds push)",
     )
-    p.add_argument("--revision", default=None, help="Hub model: branch, tag or commit (default: main)")
+    p.add_argument(
+        "--revision", default=None, help="Hub model: branch, tag or commit (default: main; not for folders)"
+    )
     p.add_argument("--task", default=None, help="task (default: the one the network was trained on)")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument(
@@ -58,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
         run_episodes,
     )
     from pixelds.learning.networks import load_network
+    from pixelds.learning.networks.checkpoint import CONFIG_FILE
     from pixelds.learning.trainer import resolve_device
 
     if args.episodes <= 0:
@@ -66,10 +69,12 @@ def run(args: argparse.Namespace) -> int:
     from pixelds.learning.network_source import resolve_network
 
     folder = resolve_network(args.checkpoint, args.revision)
-    meta = json.loads((folder / "config.json").read_text())
-    extra = meta.get("extra", {})
+    meta = json.loads((folder / CONFIG_FILE).read_text())
+    extra = meta.get("extra") or {}
     net = load_network(folder).to(device).eval()
-    out: dict = {"checkpoint": str(folder), "arch": net.config.arch}
+    out: dict = {"checkpoint": str(folder), "source": args.checkpoint, "arch": net.config.arch}
+    if args.revision:
+        out["revision"] = args.revision
     if args.dataset:
         res = evaluate_offline(net, Path(args.dataset), args.split, device, args.gamma)
         out.update(offline=res)

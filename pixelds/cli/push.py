@@ -25,7 +25,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--branch",
         default=None,
-        help="push to this branch (created from main); the v3.0 tag that LeRobot loads by default stays put",
+        help="push to this branch (created from main); for a dataset, the v3.0 tag that LeRobot loads by "
+        "default stays put",
     )
     p.add_argument(
         "--license",
@@ -36,8 +37,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--dataset",
         default=None,
         metavar="REPO_ID",
-        help="policy: the Hub dataset its demonstrations were pushed to, named in the card "
-        "(default: the run's dataset id, or the local folder's content digest)",
+        help="policy: the Hub dataset the run's (one) dataset was pushed to, named in the card and its "
+        "front matter (default: the local folder's path and content digest)",
     )
     p.add_argument(
         "--large-folder",
@@ -47,7 +48,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--dry-run",
         action="store_true",
-        help="check the dataset, render the card if needed, list what would be uploaded; upload nothing",
+        help="check everything, render the card (a policy's is printed), list what would be uploaded; "
+        "upload nothing and need no token",
     )
 
 
@@ -102,7 +104,10 @@ def _push_policy(args: argparse.Namespace) -> int:
             print(f"  {f}")
         print(f"dry run: would upload {len(res.files)} files ({res.bytes / 2**20:.1f} MiB) to {res.url}")
         return 0
-    hint = f' (load with revision="{res.branch}")' if res.branch else ""
-    print(f"pushed the policy of {args.dir} to {res.url}: {len(res.files)} files{hint}")
-    print(f'load it with pixelds.load_policy("{args.repo_id}") or pixelds eval {args.repo_id}')
+    print(f"pushed the policy of {args.dir} to {res.url}: {len(res.files)} files")
+    if res.branch:
+        print(f'load it with pixelds.load_policy("{args.repo_id}", revision="{res.branch}") or '
+              f"pixelds eval {args.repo_id} --revision {res.branch}")  # fmt: skip
+    else:
+        print(f'load it with pixelds.load_policy("{args.repo_id}") or pixelds eval {args.repo_id}')
     return 0

@@ -20,17 +20,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="RUN|ID",
         help="a run folder, checkpoint, network folder or Hub model id whose view of each state to show",
     )
+    p.add_argument("--revision", default=None, help="Hub policy: branch, tag or commit (default: main)")
     p.add_argument("--out", default=None, help="HTML file to write (default: view_episode_N.html)")
 
 
 def run(args: argparse.Namespace) -> int:
+    from pixelds.data.cards.card import load_dataset_meta
     from pixelds.viz.view import write_page
 
+    load_dataset_meta(args.dataset)  # a bad dataset fails before a policy is downloaded
     policy = None
     if args.policy:
         from pixelds.policies.loading import load_policy
 
-        policy = load_policy(args.policy)
+        policy = load_policy(args.policy, revision=args.revision)
     out = write_page(args.dataset, args.out or f"view_episode_{args.episode}.html", args.episode, policy)
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB): open it in a browser")
     return 0

@@ -134,8 +134,8 @@ class TrainConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     # The network's action space (pixels, rotations, in-hand size) is the env's, filled in here.
     network: NetworkConfig = field(default_factory=UNetConfig)
-    # Start from this network (a run folder, a checkpoint or a network folder; same arch and sizes)
-    # instead of a fresh one, e.g. to fine-tune one pretrained network in several ways.
+    # Start from this network (a run folder, a checkpoint, a network folder or a Hub model id; same arch
+    # and sizes) instead of a fresh one, e.g. to fine-tune one pretrained network in several ways.
     init: str = ""
     algo: AlgoSection = field(default_factory=AlgoSection)
     datasets: list[DatasetSection] = field(default_factory=list)

@@ -228,9 +228,15 @@ class Trainer:
 
         self.run.save_checkpoint(name, write)
 
-    def _load_init(self) -> None:
+    def _init_folder(self) -> Path:
         try:
-            load_weights(self.net, resolve_network(self.cfg.init))
+            return resolve_network(self.cfg.init)
+        except (ValueError, PixeldsError) as exc:
+            raise PixeldsError(f"init: {exc}") from None
+
+    def _load_init(self, folder: Path) -> None:
+        try:
+            load_weights(self.net, folder)
         except ValueError as exc:
             raise PixeldsError(f"init: {exc}") from None
         if self.target is not None:
@@ -269,12 +275,14 @@ class Trainer:
         cfg = self.cfg
         self.run.prepare(cfg, self.resume)
         t0 = time.perf_counter()
+        # A resumed run has its weights; a fresh one finds its init network before generating datasets.
+        init = self._init_folder() if cfg.init and not self.run.latest_checkpoint() else None
         prefill_report = self._build_buffer(prepare_datasets(cfg, self.progress))
         resumed = self.resume and self._restore()
         if self.resume and not resumed:
             self.run.reset_metrics()  # killed before its first checkpoint: it starts over
-        if cfg.init and not resumed:
-            self._load_init()
+        if init is not None and not resumed:
+            self._load_init(init)
         # wall_s counts on from the checkpoint's: monotone across resumes (time lost to a kill after the
         # last checkpoint is not counted, as its metrics rows are dropped too).
         self._wall0 = self.state.wall_s - t0

@@ -37,12 +37,15 @@ class CardFacts:
     seed_start: int
     expert_success: float | None
     selection: dict | None
-    datasets: list[dict]  # {"path", "repo_id" or None, "digest" or None, "episodes"}
+    datasets: list[dict]  # {"path", "repo_id", "hub", "digest", "episodes", "max_episodes"}
     online_episodes: int
     updates: int
     wall_s: float | None
     recipe_name: str
     license: str
+    imitates: bool = True  # the algorithm has an imitation term (or the run pre-filled demonstrations)
+    value_term: bool = False  # the algorithm regresses a value (TD or Q*)
+    has_metrics: bool = True
 
     @property
     def ci(self) -> tuple[float, float]:
@@ -60,20 +63,15 @@ def _version(dist: str) -> str:
 def front_matter(f: CardFacts) -> str:
     from huggingface_hub import EvalResult, ModelCardData
 
-    hub_datasets = [d["repo_id"] for d in f.datasets if d.get("repo_id")]
+    hub_datasets = [d["repo_id"] for d in f.datasets if d.get("hub")]
     data = ModelCardData(
         library_name="pixelds",
         license=f.license,
         pipeline_tag="robotics",
-        tags=[
-            "pixelds",
-            "lerobot",
-            "robotics",
-            "pick-and-place",
-            "imitation-learning",
-            "reinforcement-learning",
-            f.task.replace("_", "-"),
-        ],  # fmt: skip
+        tags=["pixelds", "lerobot", "robotics", "pick-and-place"]
+        + (["imitation-learning"] if f.imitates else [])
+        + (["reinforcement-learning"] if f.value_term else [])
+        + [f.task.replace("_", "-")],
         datasets=hub_datasets or None,
         model_name=f.repo_id,
         eval_results=[
@@ -129,14 +127,13 @@ def render_card(f: CardFacts, train_config: dict[str, Any], curve: str | None) -
         + (f", {f.wall_s / 60:.1f} min" if f.wall_s else ""),
     ]
     for d in f.datasets:
-        where = (
-            f"[{d['repo_id']}](https://huggingface.co/datasets/{d['repo_id']})"
-            if d.get("repo_id")
-            else (
-                f"local `{d['path']}`"
-                + (f", content digest `sha256:{d['digest']}`" if d.get("digest") else "")
-            )
-        )
+        if d.get("hub"):
+            where = f"[{d['repo_id']}](https://huggingface.co/datasets/{d['repo_id']})"
+            where += f", content digest `sha256:{d['digest']}`" if d.get("digest") else ""
+        elif d.get("digest"):
+            where = f"local `{d['path']}`, content digest `sha256:{d['digest']}`"
+        else:
+            where = f"`{d['path']}` (a Hub dataset id, or a folder that is not on the publishing machine)"
         size = f", {d['episodes']} episodes" if d.get("episodes") else ""
         used = f" (at most {d['max_episodes']} train-split episodes used)" if d.get("max_episodes") else ""
         lines.append(f"- demonstrations: {where}{size}{used}")
@@ -171,7 +168,8 @@ def render_card(f: CardFacts, train_config: dict[str, Any], curve: str | None) -
         "## Files",
         "",
         "`config.json` (LeRobot policy config of type `pixelds`, which is also the pixelds network config), "
-        "`model.safetensors`, `train_config.yaml`, `eval_info.json` (every test episode), `metrics.csv`"
+        "`model.safetensors`, `train_config.yaml`, `eval_info.json` (every test episode)"
+        + (", `metrics.csv`" if f.has_metrics else "")
         + (f", `{curve}`" if curve else "")
         + ".",
         "",
@@ -180,23 +178,20 @@ def render_card(f: CardFacts, train_config: dict[str, Any], curve: str | None) -
 
 
 def dataset_facts(train_config: dict[str, Any]) -> list[dict]:
-    """Where each dataset of the run came from: a Hub id, else the local folder and its content digest."""
+    """Each dataset of the run: its path, and where the folder is on this machine its size and content
+    digest. Whether a path was a Hub id is not recorded in a run, so only ``--dataset`` says so."""
     import json
-
-    from pixelds.learning.datasets import looks_like_repo_id
 
     out = []
     for d in train_config.get("datasets") or []:
         path = str(d.get("path", ""))
-        entry: dict[str, Any] = {"path": path, "repo_id": None, "digest": None, "episodes": None,
-                                 "max_episodes": d.get("max_episodes")}  # fmt: skip
+        entry: dict[str, Any] = {"path": path, "repo_id": None, "hub": False, "digest": None,
+                                 "episodes": None, "max_episodes": d.get("max_episodes")}  # fmt: skip
         meta_file = Path(path) / "meta" / "pixelds.json"
         if meta_file.is_file():
             meta = json.loads(meta_file.read_text())
             entry["digest"] = (meta.get("digest") or {}).get("value")
             entry["episodes"] = (meta.get("counts") or {}).get("episodes")
-        elif looks_like_repo_id(path):
-            entry["repo_id"] = path
         out.append(entry)
     return out
 

@@ -22,6 +22,7 @@ from pixelds.learning.networks.config import NetworkConfig
 
 # The dataset features the network reads and the action it writes (pixelds/data/features.py).
 DEPTH, IN_HAND, STATE, ACTION = "observation.depth", "observation.in_hand", "observation.state", "action"
+EXPERT_ACTION = "action_expert"
 
 
 @PreTrainedConfig.register_subclass("pixelds")

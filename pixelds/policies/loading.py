@@ -19,7 +19,7 @@ import torch
 
 from pixelds.learning.network_source import resolve_network
 from pixelds.learning.networks import PixelQNetwork, argmax_actions, load_network
-from pixelds.learning.networks.checkpoint import CONFIG_FILE
+from pixelds.learning.networks.checkpoint import CONFIG_FILE, read_checkpoint_config
 
 
 @dataclass
@@ -74,6 +74,7 @@ def load_policy(
     A run folder gives the network the run reports (the best on its selection seeds, else the last).
     """
     folder = resolve_network(source, revision)
+    read_checkpoint_config(folder)  # a clear error for a folder that holds no pixelds network
     meta = json.loads((folder / CONFIG_FILE).read_text())
     extra = meta.get("extra") or {}
     task = extra.get("task")

@@ -18,7 +18,7 @@ from pixelds.learning.losses import cross_entropy
 from pixelds.learning.networks import argmax_actions, build_network
 from pixelds.learning.networks.checkpoint import WEIGHTS_FILE, save_weights
 
-from .configuration_pixelds import ACTION, DEPTH, IN_HAND, STATE, PixeldsConfig
+from .configuration_pixelds import ACTION, DEPTH, EXPERT_ACTION, IN_HAND, STATE, PixeldsConfig
 
 
 class PixeldsPolicy(PreTrainedPolicy):
@@ -44,10 +44,16 @@ class PixeldsPolicy(PreTrainedPolicy):
         return self.select_action(batch).unsqueeze(1)
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict]:
-        """Behaviour cloning: cross-entropy of the batch's (expert) ``action`` over the whole Q map."""
+        """Behaviour cloning on a batch of dataset frames: cross-entropy of ``action_expert`` (the
+        expert's label; ``action`` where a batch has no labels) over the whole Q map. Frames without a
+        label (-1s: the goal state, an episode's last frame) do not count."""
+        target = batch.get(EXPERT_ACTION, batch[ACTION]).reshape(-1, 3).long()
+        labelled = (target >= 0).all(dim=1)
+        if not bool(labelled.any()):
+            raise ValueError("pixelds policy: no frame in the batch has an expert action")
         q = self.network.q_all(*self._inputs(batch))
-        loss = cross_entropy(q, batch[ACTION].reshape(-1, 3).long()).mean()
-        return loss, {"loss_ce": float(loss.detach())}
+        loss = cross_entropy(q[labelled], target[labelled]).mean()
+        return loss, {"loss_ce": float(loss.detach()), "labelled": int(labelled.sum())}
 
     def get_optim_params(self):
         return self.network.parameters()

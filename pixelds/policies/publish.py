@@ -13,6 +13,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from pixelds.data.cards.card import DEFAULT_LICENSE, check_license
 from pixelds.data.hub import PushResult, check_repo_id, check_token
 from pixelds.errors import PixeldsError
 from pixelds.learning.run_dir import RunDir, find_network
@@ -48,9 +49,15 @@ def _check_reported(run: Path, info: dict, folder: Path) -> None:
 
 
 def stage_policy(
-    run: str | Path, out: str | Path, repo_id: str, license: str = "mit", dataset_repo_id: str | None = None
+    run: str | Path,
+    out: str | Path,
+    repo_id: str,
+    license: str = DEFAULT_LICENSE,
+    dataset_repo_id: str | None = None,
 ) -> list[str]:
     """Write the files of the policy repo for ``run`` into ``out``; the repo paths, sorted."""
+    check_license(license)
+    from pixelds.learning.algorithms import ALGORITHMS
     from pixelds.learning.networks import load_network
     from pixelds.learning.networks.checkpoint import network_meta
     from pixelds.learning.plotting import group_runs, load_run, plot_curves
@@ -85,15 +92,20 @@ def stage_policy(
     datasets = dataset_facts(train_config)
     if dataset_repo_id:
         check_repo_id(dataset_repo_id)
-        datasets = [{**d, "repo_id": dataset_repo_id} for d in datasets[:1]] + datasets[1:]
+        if len(datasets) != 1:
+            raise PixeldsError(
+                f"--dataset names the run's dataset, and {run} trained from {len(datasets)} datasets"
+            )
+        datasets = [{**datasets[0], "repo_id": dataset_repo_id, "hub": True}]
     episodes = info.get("episodes") or []
     state = info.get("state") or {}
+    algorithm = ALGORITHMS[str((train_config.get("algo") or {}).get("name"))]
     facts = CardFacts(
         repo_id=repo_id,
         task=extra["task"],
         arch=net.config.arch,
         num_parameters=net.num_parameters(),
-        algo=str((train_config.get("algo") or {}).get("name", "?")),
+        algo=algorithm.name,
         success=float(info["pc_success"]),
         episodes=int(info["n_episodes"]),
         seed_start=min((e["seed"] for e in episodes), default=0),
@@ -105,6 +117,9 @@ def stage_policy(
         wall_s=info.get("wall_s"),
         recipe_name=str(train_config.get("name", "")),
         license=license,
+        imitates=algorithm.imitation is not None or bool(datasets),
+        value_term=algorithm.value is not None,
+        has_metrics=curve is not None,
     )
     (out / "README.md").write_text(render_card(facts, train_config, curve))
     return sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
@@ -129,7 +144,7 @@ def push_policy(
     if not dry_run:
         check_token()
     with tempfile.TemporaryDirectory(prefix="pixelds-policy-") as tmp:
-        files = stage_policy(run, tmp, repo_id, license or "mit", dataset_repo_id)
+        files = stage_policy(run, tmp, repo_id, license or DEFAULT_LICENSE, dataset_repo_id)
         size = sum((Path(tmp) / f).stat().st_size for f in files)
         result = PushResult(repo_id, branch, files, size, card_rendered=True, repo_type="model")
         if dry_run:
@@ -150,7 +165,7 @@ def push_policy(
                 repo_type="model",
                 folder_path=tmp,
                 revision=branch,
-                commit_message=f"pixelds policy: {Path(run).name}",
+                commit_message=f"pixelds policy: {Path(run).resolve().name}",
             )
         except compat.hub_errors() as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__

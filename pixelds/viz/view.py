@@ -1,7 +1,8 @@
 """One dataset episode as a self-contained HTML page: every step's heightmap with the executed and the
 expert's action drawn on it, the in-hand image, tau*, reward and outcome; with a policy, also what it
 thinks: its Q map (best rotation per pixel), its greedy action, the expert action's Q, rank and
-probability under the map's softmax. Pictures are inline PNGs, so the page is one file to open or send.
+probability under the map's softmax (temperature 1). Pictures are inline PNGs, so the page is one
+file to open or send.
 
 LeRobot's viewers plot camera features and 1-D vectors; this is the view of our heightmaps and pixel
 actions that they do not give.
@@ -53,9 +54,9 @@ def _marker(action, num_rotations: int, role: str, dashed: bool = False) -> str:
 
 
 def _map(uri: str, size: int, overlays: list[str], title: str) -> str:
-    px = size * SCALE
+    px, alt = size * SCALE, html.escape(title)
     return (
-        f'<figure><div class="map" style="width:{px}px;height:{px}px"><img src="{uri}" alt="{title}">'
+        f'<figure><div class="map" style="width:{px}px;height:{px}px"><img src="{uri}" alt="{alt}">'
         f'<svg viewBox="0 0 {size} {size}">{"".join(overlays)}</svg></div>'
         f"<figcaption>{html.escape(title)}</figcaption></figure>"
     )
@@ -82,7 +83,7 @@ def policy_view(policy, depth: np.ndarray, in_hand: np.ndarray, holding: bool, e
         out.update(
             q_expert=float(flat[e]),
             rank=int((flat > flat[e]).sum()) + 1,  # 1: the expert's action is the arg-max
-            p_expert=float(np.exp(logits[e]) / np.exp(logits).sum()),
+            p_expert=float(np.exp(logits[e]) / np.exp(logits).sum()),  # softmax at temperature 1
         )
     return out
 
@@ -132,7 +133,8 @@ def _step(f: dict, t: int, num_rotations: int, vmax: float, policy) -> tuple[str
         if expert is not None:
             agrees = bool(np.array_equal(pv["action"], expert))
             standing = (
-                f"Q {pv['q_expert']:.3f}, rank {pv['rank']:,} of {pv['q'].size:,}, p {pv['p_expert']:.3f}"
+                f"Q {pv['q_expert']:.3f}, rank {pv['rank']:,} of {pv['q'].size:,}, "
+                f"softmax p {pv['p_expert']:.3f}"
             )
             facts.append(("expert under the policy", standing + (" (agrees)" if agrees else "")))
     figures = (
@@ -166,7 +168,7 @@ def episode_page(root: str | Path, episode: int = 0, policy=None) -> str:
     vmax = max(0.05, float(f["observation.depth"].max()), float(f["observation.in_hand"].max()))
     sections, agree = [], []
     for t in range(n):
-        section, agrees = _step(f, t, int(space.get("num_rotations", 8)), vmax, policy)
+        section, agrees = _step(f, t, int(space["num_rotations"]), vmax, policy)
         sections.append(section)
         if agrees is not None:
             agree.append(agrees)
@@ -200,7 +202,7 @@ def write_page(root: str | Path, out: str | Path, episode: int = 0, policy=None)
     from pixelds.data.layout import atomic_path
 
     out = Path(out)
-    if out.parent and not out.parent.exists():
+    if not out.parent.exists():
         raise PixeldsError(f"output folder {out.parent} does not exist")
     text = episode_page(root, episode, policy)
     with atomic_path(out) as tmp:

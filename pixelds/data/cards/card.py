@@ -256,14 +256,19 @@ def card_values(
     return build_values(info, meta, stats, repo_id=repo_id, license=license)
 
 
-def build_values(
-    info: dict, meta: dict, stats: DatasetStats, repo_id: str | None = None, license: str = DEFAULT_LICENSE
-) -> dict[str, str]:
-    """The template values from already-loaded metadata and statistics (pure: no file access)."""
+def check_license(license: str) -> None:
+    """ValueError unless ``license`` looks like a Hugging Face license id (lower case, e.g. 'mit')."""
     if not re.fullmatch(r"[a-z0-9][a-z0-9.\-]*", license):
         raise ValueError(
             f"--license must be a Hugging Face license id such as 'mit' or 'cc-by-4.0', got {license!r}"
         )
+
+
+def build_values(
+    info: dict, meta: dict, stats: DatasetStats, repo_id: str | None = None, license: str = DEFAULT_LICENSE
+) -> dict[str, str]:
+    """The template values from already-loaded metadata and statistics (pure: no file access)."""
+    check_license(license)
     gen, env = meta["generation"], meta["env_config"]
     task = gen["task"]
     values = task_values(task, gen.get("env", {}))
