@@ -2,7 +2,7 @@
 # The package outside its checkout: build the wheel, install it into a temporary folder (only pixelds
 # itself; its dependencies come from .venv), and from another folder list the packaged recipes, make a
 # small dataset, render its card, run a few updates of the packaged quickstart recipe, stage its policy
-# card and act with the trained policy.
+# card, view an episode with the policy's Q maps, and act with the trained policy.
 #   bash scripts/check_wheel.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,6 +25,8 @@ test -s ds/README.md && test -s ds/preview.png
 pixelds train quickstart "datasets=[{path: ds}]" pretrain.updates=3 online.episodes=0 eval.every=0 \
     eval.final_episodes=2 --out run --quiet
 test -s run/eval_info.json
+pixelds view ds --episode 1 --policy run --out view.html
+grep -q 'policy Q' view.html
 card=$(pixelds push run --repo-id local/quickstart-check --dry-run)
 grep -q 'model-index' <<<"$card"
 "$PY" -c "
