@@ -75,10 +75,7 @@ def run(args: argparse.Namespace) -> int:
     for note in res.notes:
         print(note)
     if args.dry_run:
-        for f in res.files:
-            print(f"  {f}")
-        print(f"dry run: would upload {len(res.files)} files ({res.bytes / 2**20:.1f} MiB) to {res.url}")
-        return 0
+        return _dry_run_summary(res)
     hint = f' (load with revision="{res.branch}")' if res.branch else ""
     print(f"pushed {args.dir} to {res.url}: {len(res.files)} files, {res.bytes / 2**20:.1f} MiB{hint}")
     return 0
@@ -100,14 +97,18 @@ def _push_policy(args: argparse.Namespace) -> int:
     )
     if args.dry_run:
         print(res.notes[0])  # the model card
-        for f in res.files:
-            print(f"  {f}")
-        print(f"dry run: would upload {len(res.files)} files ({res.bytes / 2**20:.1f} MiB) to {res.url}")
-        return 0
+        return _dry_run_summary(res)
     print(f"pushed the policy of {args.dir} to {res.url}: {len(res.files)} files")
     if res.branch:
         print(f'load it with pixelds.load_policy("{args.repo_id}", revision="{res.branch}") or '
               f"pixelds eval {args.repo_id} --revision {res.branch}")  # fmt: skip
     else:
         print(f'load it with pixelds.load_policy("{args.repo_id}") or pixelds eval {args.repo_id}')
+    return 0
+
+
+def _dry_run_summary(res) -> int:
+    for f in res.files:
+        print(f"  {f}")
+    print(f"dry run: would upload {len(res.files)} files ({res.bytes / 2**20:.1f} MiB) to {res.url}")
     return 0
