@@ -28,7 +28,7 @@ from pixelds.data.cards.card import (
     render_template,
     write_card,
 )
-from pixelds.data.features import feature_table
+from pixelds.data.features import DEPTH_MAPS, feature_table
 from pixelds.data.generate import generate
 from pixelds.data.spec import GenerationSpec
 from pixelds.tasks.catalog import TASKS, get_task
@@ -149,7 +149,16 @@ def test_command_citation_features_and_loading_are_on_the_card(carded):
     ):
         assert needle in text
     for name, (dtype, shape, _, desc) in feature_table(90, 24).items():
-        assert f"| `{name}` | {dtype} | {shape} | {desc.replace('|', chr(92) + '|')} |" in text
+        desc = desc.replace("|", chr(92) + "|")
+        if name in DEPTH_MAPS:  # stored as a depth-map image
+            name, dtype, shape, desc = (
+                DEPTH_MAPS[name],
+                "image (depth map)",
+                (*shape, 1),
+                f"{desc}; float32 TIFF, metres",
+            )
+        assert f"| `{name}` | {dtype} | {shape} | {desc} |" in text
+    assert 'frame["observation.images.depth"].shape  # torch.Size([1, 90, 90]), metres' in text
     assert "from lerobot.datasets.lerobot_dataset import LeRobotDataset" in text
     assert 'datasets.load_dataset(\n    "parquet", data_files="hf://datasets/' in text
     assert get_task("block_stacking", num_cubes=3).description in text

@@ -44,31 +44,37 @@ def test_dataset_loads_with_lerobot_and_plain_parquet(baseline):
     assert ds.num_episodes == N == meta["counts"]["episodes"]
     assert len(ds) == meta["counts"]["frames"]
     item = ds[0]
-    assert tuple(item["observation.depth"].shape) == (90, 90)
-    assert tuple(item["observation.in_hand"].shape) == (24, 24)
+    # the pictures are depth-map images: (1, H, W) float32 metres, as LeRobot gives any 1-channel image
+    assert tuple(item["observation.images.depth"].shape) == (1, 90, 90)
+    assert tuple(item["observation.images.in_hand"].shape) == (1, 24, 24)
+    assert str(item["observation.images.depth"].dtype) == "torch.float32"
     assert item["tau_star"].item() == 4 and item["episode_seed"].item() == 500
     plain = datasets.load_dataset("parquet", data_files=str(baseline / "data/*/*.parquet"), split="train")
     assert plain.num_rows == len(ds)
-    assert np.asarray(plain[3]["observation.depth"]).shape == (90, 90)
+    assert np.asarray(plain[3]["observation.images.depth"]).shape == (90, 90)  # a PIL "F" image
 
 
-def test_lerobot_aggregate_still_cannot_merge_our_2d_features(baseline, tmp_path):
-    """pixelds merges shards itself (pixelds/data/merge.py) because lerobot's aggregate_datasets fails
-    on 90 x 90 heightmaps, also lerobot 0.7's with concatenate_data=False. Should this start to pass,
-    lerobot's merge can be compared with ours and used where it gives the same dataset."""
-    import pyarrow as pa
+def test_lerobot_aggregate_copies_our_frames_and_stops_at_its_rgb_statistics_check(baseline, tmp_path):
+    """pixelds merges shards itself (pixelds/data/merge.py). With the pictures as depth-map images,
+    lerobot's own aggregate_datasets copies the frames; lerobot 0.4.4 then refuses 1-channel image
+    statistics, which 0.6+ accepts. Should this start to pass on 0.4.4, lerobot's merge can be compared
+    with ours and used where it gives the same dataset."""
+    from pixelds.data.lerobot_compat import SPLIT_API, lerobot_aggregate
 
-    from pixelds.data.lerobot_compat import lerobot_aggregate
-
-    with pytest.raises(pa.ArrowTypeError, match="numpy.dtype"):
-        lerobot_aggregate([baseline, baseline], tmp_path / "merged")
+    if not SPLIT_API:
+        with pytest.raises(ValueError, match=r"must be \(3,1,1\)"):
+            lerobot_aggregate([baseline, baseline], tmp_path / "merged")
+        return
+    lerobot_aggregate([baseline, baseline], tmp_path / "merged")
+    info = json.loads((tmp_path / "merged/meta/info.json").read_text())
+    assert info["total_frames"] == 2 * _meta(baseline)["counts"]["frames"]
 
 
 def test_next_observation_is_retrievable_for_every_non_final_frame(baseline):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     ds = LeRobotDataset(
-        "local/block_stacking", root=baseline, delta_timestamps={"observation.depth": [0.0, 0.1]}
+        "local/block_stacking", root=baseline, delta_timestamps={"observation.images.depth": [0.0, 0.1]}
     )
     flat = LeRobotDataset("local/block_stacking", root=baseline)
     for i in range(len(flat)):
@@ -76,8 +82,9 @@ def test_next_observation_is_retrievable_for_every_non_final_frame(baseline):
         if item["is_last"].item():
             assert item["action"].tolist() == [-1, -1, -1]
             continue
-        assert not item["observation.depth_is_pad"].any()
-        assert np.array_equal(item["observation.depth"][1].numpy(), flat[i + 1]["observation.depth"].numpy())
+        assert not item["observation.images.depth_is_pad"].any()
+        nxt = item["observation.images.depth"][1].numpy()
+        assert np.array_equal(nxt, flat[i + 1]["observation.images.depth"].numpy())
         assert flat[i + 1]["episode_index"] == flat[i]["episode_index"]
 
 
@@ -102,9 +109,9 @@ def test_depth_round_trip_is_exact_to_0_1_mm(baseline):
     env = pixelds.make("block_stacking", num_cubes=3)
     obs, info = env.reset(seed=500)
     obs, *_ = env.step(info["expert_action"])
-    stored = ds[1]["observation.depth"].numpy()
+    stored = ds[1]["observation.images.depth"].numpy()[0]
     assert np.abs(stored - obs["depth"]).max() <= 0.5e-4 + 1e-7
-    assert np.abs(ds[1]["observation.in_hand"].numpy() - obs["in_hand"]).max() <= 0.5e-4 + 1e-7
+    assert np.abs(ds[1]["observation.images.in_hand"].numpy()[0] - obs["in_hand"]).max() <= 0.5e-4 + 1e-7
     env.close()
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from pixelds.cli.main import main
 from pixelds.data import hdf5_export
-from pixelds.data.features import HEIGHT_QUANTUM, feature_table, quantize_heights
+from pixelds.data.features import HEIGHT_QUANTUM, feature_table, quantize_heights, stored_name
 from pixelds.data.generate import generate
 from pixelds.data.hdf5_export import export_hdf5
 from pixelds.data.spec import GenerationSpec
@@ -54,8 +54,9 @@ def frames(dataset) -> dict[int, dict[str, np.ndarray]]:
             if hasattr(v, "numpy"):
                 ep.setdefault(k, []).append(v.numpy())
     shapes = {k: s for k, (_, s, _, _) in feature_table(90, 24).items()}  # lerobot gives (1,) as ()
+    # lerobot's names: the pictures are depth-map images, (1, H, W) each
     return {
-        e: {k: np.stack(v).reshape(len(v), *shapes[k]) for k, v in d.items() if k in shapes}
+        e: {k: np.stack(d[stored_name(k)]).reshape(-1, *s) for k, s in shapes.items() if stored_name(k) in d}
         for e, d in out.items()
     }
 

@@ -147,9 +147,34 @@ def _tamper_last_action(root: Path) -> None:
 
 def _rename_feature(root: Path) -> None:
     def fn(info):
-        info["features"]["observation.depth_image"] = info["features"].pop("observation.depth")
+        info["features"]["observation.images.state"] = info["features"].pop("observation.state")
 
     _edit_json(root / "meta/info.json", fn)
+
+
+def _drop_depth_marker(root: Path) -> None:
+    _edit_json(root / "meta/info.json", lambda i: i["features"]["observation.images.depth"].pop("info"))
+
+
+def _tamper_heightmap(root: Path) -> None:
+    """One pixel of one stored heightmap raised by 1 cm, the TIFF rewritten as a valid image."""
+    import io
+
+    import PIL.Image
+
+    path = _data_files(root)[0]
+    table = pq.read_table(path)
+    name = "observation.images.depth"
+    rows = table.column(name).to_pylist()
+    h = np.array(PIL.Image.open(io.BytesIO(rows[1]["bytes"])))
+    h[10, 10] += 0.01
+    buf = io.BytesIO()
+    PIL.Image.fromarray(h).save(buf, format="TIFF")
+    rows[1] = {**rows[1], "bytes": buf.getvalue()}
+    i = table.schema.get_field_index(name)
+    pq.write_table(
+        table.set_column(i, table.schema.field(i), pa.array(rows, type=table.schema.field(i).type)), path
+    )
 
 
 def _seed_edit(root: Path) -> None:
@@ -205,6 +230,8 @@ DAMAGE: dict[str, tuple[Callable[[Path], None], set[str], str]] = {
     "parquet cut in half": (_truncate_parquet, {"counts"}, "cannot read data/chunk-000/file-000.parquet"),
     "data file deleted": (lambda r: _data_files(r)[1].unlink(), {"counts", "digest"}, "is missing"),
     "feature renamed with image": (_rename_feature, {"schema"}, "contains 'image'"),
+    "depth-map marker removed": (_drop_depth_marker, {"schema"}, "info.is_depth_map is None"),
+    "heightmap pixel changed": (_tamper_heightmap, {"digest"}, "1 of 10 episode digests differ"),
     "pixelds.json frame count": (_bump_frames, {"counts"}, "frames counts disagree"),
     "info.json frame count": (_bump_info_frames, {"counts"}, "frames counts disagree"),
     "pixelds.json seed": (_seed_edit, {"frames"}, "differs from pixelds.json seeds.kept"),

@@ -81,7 +81,7 @@ def test_staged_repo_is_a_lerobot_policy_and_a_pixelds_network(run, tmp_path):
     assert meta["type"] == "pixelds" and meta["extra"] == {"task": "block_stacking", "env": ENV}
     lerobot_cfg = PreTrainedConfig.from_pretrained(tmp_path)
     assert isinstance(lerobot_cfg, PixeldsConfig)
-    assert lerobot_cfg.input_features["observation.depth"].shape == (1, 90, 90)
+    assert lerobot_cfg.input_features["observation.images.depth"].shape == (1, 90, 90)
     assert read_checkpoint_config(tmp_path) == load_network(find_network(run)).config
 
 
@@ -126,8 +126,8 @@ def test_push_then_load_by_id_gives_the_same_actions(run, hub, token, capfd):
 
     lerobot_policy = PixeldsPolicy.from_pretrained(TARGET)  # LeRobot's loader, through the mocked Hub
     batch = {
-        "observation.depth": torch.as_tensor(np.stack([s["depth"] for s in states]))[:, None],
-        "observation.in_hand": torch.as_tensor(np.stack([s["in_hand"] for s in states]))[:, None],
+        "observation.images.depth": torch.as_tensor(np.stack([s["depth"] for s in states]))[:, None],
+        "observation.images.in_hand": torch.as_tensor(np.stack([s["in_hand"] for s in states]))[:, None],
         "observation.state": torch.as_tensor([[float(s["holding"])] for s in states]),
     }
     np.testing.assert_array_equal(lerobot_policy.select_action(batch).numpy(), want)
@@ -171,7 +171,7 @@ def test_lerobot_forward_is_the_behaviour_cloning_loss_on_labelled_frames(run, t
     states = _states(2)
     labels = torch.as_tensor(_run_actions(run, states))
     labels[1] = -1  # a frame without an expert label (the goal, an episode's last frame)
-    batch = {
+    batch = {  # schema-1 names and (B, H, W) arrays, as datasets written before the depth-map images
         "observation.depth": torch.as_tensor(np.stack([s["depth"] for s in states])),
         "observation.in_hand": torch.as_tensor(np.stack([s["in_hand"] for s in states])),
         "observation.state": torch.as_tensor([[float(s["holding"])] for s in states]),
@@ -187,6 +187,31 @@ def test_lerobot_forward_is_the_behaviour_cloning_loss_on_labelled_frames(run, t
         want = cross_entropy(q, labels[keep]).mean()
     assert info["labelled"] == 3 and float(loss.detach()) == pytest.approx(float(want), rel=1e-5)
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in policy.get_optim_params())
+
+
+def test_lerobot_dataloader_batches_go_straight_into_the_policy(run, tmp_path):
+    """A batch from LeRobot's own DataLoader over a pixelds dataset (depth-map images) is what
+    PixeldsPolicy reads: the same actions as the run's network, and a finite training loss."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from pixelds.data.generate import generate
+    from pixelds.data.spec import GenerationSpec
+    from pixelds.policies import PixeldsPolicy
+
+    generate(GenerationSpec(task="block_stacking", env=ENV), 2, tmp_path / "ds", workers=1, progress=False)
+    stage_policy(run, tmp_path / "repo", TARGET)
+    policy = PixeldsPolicy.from_pretrained(tmp_path / "repo")
+    loader = torch.utils.data.DataLoader(LeRobotDataset("local/bs2", root=tmp_path / "ds"), batch_size=4)
+    batch = next(iter(loader))
+    assert tuple(batch["observation.images.depth"].shape) == (4, 1, 90, 90)
+    states = [
+        {"depth": d[0].numpy(), "in_hand": h[0].numpy(), "holding": bool(c > 0.5)}
+        for d, h, c in zip(batch["observation.images.depth"], batch["observation.images.in_hand"],
+                           batch["observation.state"].reshape(-1), strict=True)
+    ]  # fmt: skip
+    np.testing.assert_array_equal(policy.select_action(batch).numpy(), _run_actions(run, states))
+    loss, _ = policy.forward(batch)
+    assert torch.isfinite(loss)
 
 
 def test_dry_run_prints_the_card_and_needs_no_token(run, hub, monkeypatch, tmp_path, capsys):

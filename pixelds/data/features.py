@@ -7,7 +7,12 @@ state of every action frame is simply the next frame, also for truncated episode
 Heights are stored as float32 metres rounded to 0.1 mm: the round trip through a dataset is exact to
 0.1 mm and the rounding makes the mostly flat heightmaps compress several times better.
 
-Feature names avoid the word "image": lerobot treats any feature so named as a picture.
+:func:`feature_table` is the schema as pixelds holds it in memory (``EpisodeRecord.frames``, digests,
+HDF5). On disk the two pictures are LeRobot depth-map image features (schema 2): the heightmap
+``observation.depth`` is stored as ``observation.images.depth`` and the in-hand crop as
+``observation.images.in_hand``, each an (H, W, 1) float32 TIFF in metres, so LeRobot's viewers and
+checkers see pictures where schema 1 (still read) had 2-D arrays that looked like long state vectors.
+The digest is over the in-memory frames, so it does not depend on which schema stored them.
 """
 
 from __future__ import annotations
@@ -27,12 +32,33 @@ def quantize_heights(h: np.ndarray) -> np.ndarray:
     return (np.rint(np.asarray(h, dtype=np.float64) / HEIGHT_QUANTUM) * HEIGHT_QUANTUM).astype(np.float32)
 
 
-def lerobot_features(pixels: int, in_hand: int) -> dict[str, dict]:
-    """LeRobot feature specs (the README's schema table is generated from the same descriptions)."""
-    return {
-        name: {"dtype": d, "shape": s, "names": n}
-        for name, (d, s, n, _) in feature_table(pixels, in_hand).items()
-    }
+SCHEMA = 2  # how datasets store the pictures: 1 as 2-D float32 arrays, 2 as depth-map images
+DEPTH_MAPS = {  # in-memory name -> the stored depth-map image feature (schema 2)
+    "observation.depth": "observation.images.depth",
+    "observation.in_hand": "observation.images.in_hand",
+}
+
+
+def stored_name(name: str, schema: int = SCHEMA) -> str:
+    """The info.json feature (parquet column) that holds the in-memory feature ``name``."""
+    return DEPTH_MAPS.get(name, name) if schema >= 2 else name
+
+
+def lerobot_features(pixels: int, in_hand: int, schema: int = SCHEMA) -> dict[str, dict]:
+    """LeRobot feature specs as written to info.json (the README's schema table comes from the same
+    descriptions)."""
+    out: dict[str, dict] = {}
+    for name, (d, s, n, _) in feature_table(pixels, in_hand).items():
+        if schema >= 2 and name in DEPTH_MAPS:
+            out[DEPTH_MAPS[name]] = {
+                "dtype": "image",
+                "shape": (*s, 1),
+                "names": ["height", "width", "channels"],
+                "info": {"is_depth_map": True, "depth_unit": "m"},
+            }
+        else:
+            out[name] = {"dtype": d, "shape": s, "names": n}
+    return out
 
 
 def feature_table(pixels: int, in_hand: int) -> dict[str, tuple[str, tuple, list | None, str]]:

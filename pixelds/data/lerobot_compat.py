@@ -18,8 +18,13 @@ Both write and read the same LeRobot v3.0 format. What moved between them is han
 * ``push_to_hub(upload_large_folder=True)``: ``HfApi.upload_large_folder`` up to 0.6 (where the installed
   huggingface-hub has it); 0.7 ignores the flag and always calls ``upload_folder``;
 * Hub transport errors: ``requests`` (huggingface-hub 0.x), then ``httpx`` (1.x and later);
-* ``aggregate_datasets`` takes ``concatenate_data`` from 0.6 on, but holds no 2-D features in any of
-  them (:func:`lerobot_aggregate`), so pixelds keeps its own merge.
+* depth-map image features (``info.is_depth_map``): lerobot 0.6+ writes their frames as float32 TIFF;
+  0.4.4 names every image frame ``.png``, which cannot hold float32, so :func:`create_dataset` renames
+  them ``.tiff`` there (reading needs nothing: both decode the embedded bytes with PIL, "F" mode);
+* ``aggregate_stats``: 0.4.4 demands (3, 1, 1) statistics of any feature named "image", 0.6+ also
+  takes (1, 1, 1), what a depth map has (:func:`aggregate_stats`);
+* ``aggregate_datasets`` takes ``concatenate_data`` from 0.6 on; pixelds keeps its own merge
+  (:func:`lerobot_aggregate` says why).
 
 The installed lerobot version is read once, from the package metadata (importing nothing), into
 :data:`LEROBOT_VERSION`; :data:`LEROBOT_API` names the branch taken (``"0.4"`` or ``"0.6+"``).
@@ -63,9 +68,23 @@ def default_quantiles() -> list[float]:
 
 
 def aggregate_stats(stats_list: list[dict]) -> dict:
+    """lerobot's ``aggregate_stats``. lerobot 0.4.4 refuses statistics of shape (1, 1, 1) for a feature
+    whose name contains "image" (it knows RGB only); 0.6+ accepts them for depth maps, so under 0.4.4
+    such features are aggregated by lerobot's same code under a name without "image"."""
     from lerobot.datasets.compute_stats import aggregate_stats as agg
 
-    return agg(stats_list)
+    if SPLIT_API:
+        return agg(stats_list)
+    one_channel = {
+        k for stats in stats_list for k, v in stats.items()
+        if "image" in k and any(getattr(x, "shape", None) == (1, 1, 1) for x in v.values())
+    }  # fmt: skip
+    if not one_channel:
+        return agg(stats_list)
+    alias = {k: f"pixelds_depth_map_{i}" for i, k in enumerate(sorted(one_channel))}
+    back = {v: k for k, v in alias.items()}
+    out = agg([{alias.get(k, k): v for k, v in stats.items()} for stats in stats_list])
+    return {back.get(k, k): v for k, v in out.items()}
 
 
 def write_info(info: dict, root: Path) -> None:
@@ -105,14 +124,35 @@ def writer_functions() -> tuple[Callable, Callable]:
 
 @contextlib.contextmanager
 def replaced_writer_functions(compute_episode_stats: Callable, embed_images: Callable) -> Iterator[None]:
-    """While inside: ``save_episode`` calls these instead of lerobot's (see ``lerobot_io.fast_save``)."""
+    """While inside: ``save_episode`` calls these instead of lerobot's (see ``lerobot_io.fast_save``),
+    and, under lerobot 0.4.4, :func:`aggregate_stats` to add each episode's statistics."""
     mod = _writer_module()
-    saved = mod.compute_episode_stats, mod.embed_images
+    saved = mod.compute_episode_stats, mod.embed_images, mod.__dict__.get("aggregate_stats")
     mod.compute_episode_stats, mod.embed_images = compute_episode_stats, embed_images
+    if not SPLIT_API:
+        mod.aggregate_stats = aggregate_stats
     try:
         yield
     finally:
-        mod.compute_episode_stats, mod.embed_images = saved
+        mod.compute_episode_stats, mod.embed_images = saved[:2]
+        if not SPLIT_API:
+            mod.aggregate_stats = saved[2]
+
+
+def create_dataset(repo_id: str, fps: int, features: dict, root: Path):
+    """A new, empty ``LeRobotDataset`` in image mode at ``root``. Under lerobot 0.4.4 its depth-map
+    frames get a ``.tiff`` name, as lerobot 0.6+ gives them itself."""
+    dataset = lerobot_dataset_class().create(repo_id, fps=fps, features=features, root=root, use_videos=False)
+    if not SPLIT_API:
+        depth_keys = {k for k, f in features.items() if (f.get("info") or {}).get("is_depth_map")}
+        original = dataset._get_image_file_path
+
+        def image_file_path(episode_index: int, image_key: str, frame_index: int) -> Path:
+            path = original(episode_index, image_key, frame_index)
+            return path.with_suffix(".tiff") if image_key in depth_keys else path
+
+        dataset._get_image_file_path = image_file_path
+    return dataset
 
 
 @contextlib.contextmanager
@@ -135,10 +175,11 @@ def lerobot_aggregate(roots: list[Path], out_root: Path) -> None:
     """lerobot's own ``aggregate_datasets`` of whole datasets, in its most permissive mode: from 0.6 on,
     ``concatenate_data=False`` copies each source data file on its own instead of concatenating them.
 
-    pixelds does not merge with it: on our 2-D features it fails in every version tried (0.4.4; 0.7.1
-    with pandas 3.1.2 and with 2.3.3), converting the data back from pandas ("ArrowTypeError: Did not
-    pass numpy.dtype object ... column observation.depth"). ``pixelds.data.merge`` merges in Arrow
-    instead; a test calls this to notice when lerobot can."""
+    pixelds does not merge with it. With 2-D array features (schema 1) it failed in every version tried
+    (0.4.4; 0.7.1 with pandas 3.1.2 and with 2.3.3), converting the data back from pandas
+    ("ArrowTypeError: Did not pass numpy.dtype object ... column observation.depth"). With depth-map
+    images (schema 2) it copies the frames, but 0.4.4 then refuses 1-channel image statistics.
+    ``pixelds.data.merge`` merges in Arrow instead; a test calls this to notice when lerobot can."""
     import inspect
 
     if SPLIT_API:
@@ -259,6 +300,7 @@ __all__ = [
     "SPLIT_API",
     "aggregate_stats",
     "card_builder",
+    "create_dataset",
     "default_quantiles",
     "describe",
     "download_dataset",

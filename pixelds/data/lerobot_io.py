@@ -10,7 +10,13 @@ heightmaps and in-hand crops the way lerobot summarises images: over all pixels,
 the same keys (min, max, mean, std, count, q01 ... q99; exact quantiles). Two more costs do no work
 for us: ``datasets.Dataset.from_dict`` fingerprints each episode's table by pickling all of it (30 ms)
 to name a cache entry that is never used, and ``embed_images`` runs a ``datasets.map`` per episode
-although there are no image features (9 ms).
+even for a dataset without image features (9 ms).
+
+The heightmap and the in-hand crop are written as LeRobot depth-map image features (float32 TIFF,
+metres; see :mod:`pixelds.data.features`). lerobot 0.6+ writes these itself; lerobot 0.4.4 has no
+depth maps, so :func:`pixelds.data.lerobot_compat.create_dataset` gives their frames a ``.tiff`` name
+there (PNG holds no float32), and their statistics are computed here over all pixels in metres, where
+0.4.4 would have converted each frame to 8-bit RGB first.
 
 :func:`fast_save` swaps these in for the duration of one write only: the pixel-pooled statistics, a
 random fingerprint (what ``datasets`` itself uses when caching is off), and no ``embed_images`` without
@@ -21,13 +27,13 @@ these functions depends on its version: :mod:`pixelds.data.lerobot_compat` finds
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
 from pixelds.data import lerobot_compat as compat
-from pixelds.data.features import FPS, EpisodeRecord
+from pixelds.data.features import DEPTH_MAPS
 
 BIG_ARRAY = 64  # elements per frame above which statistics take the vectorised path
 
@@ -53,6 +59,27 @@ def array_stats(data: np.ndarray, quantiles: list[float]) -> dict[str, np.ndarra
     return out
 
 
+def _read_depth_map(path: str | Path) -> np.ndarray:
+    import PIL.Image
+
+    with PIL.Image.open(path) as img:
+        return np.asarray(img, dtype=np.float32)
+
+
+def stored_frame(frame: dict[str, np.ndarray], features: dict) -> dict:
+    """One in-memory frame as ``add_frame`` takes it for a dataset of ``features``: where those store a
+    picture as a depth-map image (schema 2), that picture as a float32 ("F" mode) image."""
+    import PIL.Image
+
+    out = {}
+    for k, v in frame.items():
+        if DEPTH_MAPS.get(k) in features:
+            out[DEPTH_MAPS[k]] = PIL.Image.fromarray(np.ascontiguousarray(v, dtype=np.float32))
+        else:
+            out[k] = v
+    return out
+
+
 @contextlib.contextmanager
 def fast_save() -> Iterator[None]:
     original_stats, original_embed = compat.writer_functions()
@@ -68,11 +95,18 @@ def fast_save() -> Iterator[None]:
             if features[k]["dtype"] not in ("string", "image", "video", "bool")
             and int(np.prod(features[k]["shape"])) > BIG_ARRAY
         ]
+        depth = [k for k in episode_data if (features[k].get("info") or {}).get("is_depth_map")]
         stats = original_stats(
-            {k: v for k, v in episode_data.items() if k not in big}, features, quantile_list
+            {k: v for k, v in episode_data.items() if k not in big and k not in depth},
+            features,
+            quantile_list,
         )
         for k in big:
             stats[k] = array_stats(episode_data[k], quantiles)
+        for k in depth:  # (N, 1, H, W): statistics of shape (1, 1, 1), like lerobot's per-channel ones
+            stats[k] = array_stats(
+                np.stack([_read_depth_map(p) for p in episode_data[k]])[:, None], quantiles
+            )
         return stats
 
     def embed(dataset):
@@ -81,27 +115,3 @@ def fast_save() -> Iterator[None]:
 
     with compat.replaced_writer_functions(episode_stats, embed), compat.random_fingerprints():
         yield
-
-
-def write_episodes(
-    root: Path, repo_id: str, features: dict, task_text: str, episodes: Iterable[EpisodeRecord]
-) -> tuple[int, int]:
-    """Create a new LeRobot dataset at ``root`` (must not exist) holding ``episodes``; returns
-    (episodes, frames) written. The dataset is finalized before returning."""
-    dataset_class = compat.lerobot_dataset_class()
-    ds = dataset_class.create(repo_id, fps=FPS, features=features, root=root, use_videos=False)
-    n_ep = n_fr = 0
-    with fast_save():
-        try:
-            for ep in episodes:
-                names = list(ep.frames)
-                for t in range(ep.num_frames):
-                    frame = {k: ep.frames[k][t] for k in names}
-                    frame["task"] = task_text
-                    ds.add_frame(frame)
-                ds.save_episode()
-                n_ep += 1
-                n_fr += ep.num_frames
-        finally:
-            ds.finalize()
-    return n_ep, n_fr

@@ -4,7 +4,8 @@
 generated: a content digest is over dtype, shape and bytes, so a column is only accepted when every
 list level matches the schema's shape and the leaf type is the schema's dtype exactly. Everything is
 read with pyarrow; heightmaps are streamed in record batches, so memory stays bounded for any dataset
-size.
+size. Both storage schemas are read: the pictures as depth-map images (schema 2) or as 2-D arrays
+(schema 1), into the same in-memory arrays.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from pixelds.data.features import feature_table
+from pixelds.data.features import DEPTH_MAPS, feature_table
 
 LEROBOT_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 BIG_FEATURE = 16  # elements per frame above which a feature is only read by the streaming passes
@@ -26,6 +27,37 @@ def _arrow_value_type(dtype: str):
     import pyarrow as pa
 
     return {"float32": pa.float32(), "int64": pa.int64(), "bool": pa.bool_()}[dtype]
+
+
+def stored_columns(names: list[str], available: list[str]) -> dict[str, str]:
+    """In-memory feature name -> the column that stores it among ``available`` (a file's or info.json's
+    names): the depth-map image where there is one (schema 2), else the feature's own name."""
+    return {n: DEPTH_MAPS[n] if DEPTH_MAPS.get(n) in available else n for n in names}
+
+
+def decode_depth_maps(column: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """A stored depth-map image column (``struct<bytes, path>``, one float32 TIFF per row) as a
+    ``(rows, *shape)`` float32 array; ValueError unless every image is exactly that."""
+    import io
+
+    import PIL.Image
+    import pyarrow as pa
+
+    if isinstance(column, pa.ChunkedArray):
+        column = pa.concat_arrays(column.chunks) if column.num_chunks != 1 else column.chunk(0)
+    blobs = column.field("bytes")
+    if blobs.null_count:
+        raise ValueError(f"{blobs.null_count} images without bytes")
+    out = np.empty((len(blobs), *shape), dtype=np.float32)
+    for i, blob in enumerate(blobs.to_pylist()):
+        with PIL.Image.open(io.BytesIO(blob)) as img:
+            if img.mode != "F":
+                raise ValueError(f"row {i}: image mode {img.mode!r}, want 'F' (float32 metres)")
+            a = np.asarray(img)
+        if a.shape != tuple(shape):
+            raise ValueError(f"row {i}: image of shape {a.shape}, want {tuple(shape)}")
+        out[i] = a
+    return out
 
 
 def column_to_numpy(column: Any, dtype: str, shape: tuple[int, ...]) -> np.ndarray:
@@ -39,6 +71,10 @@ def column_to_numpy(column: Any, dtype: str, shape: tuple[int, ...]) -> np.ndarr
     import pyarrow as pa
     import pyarrow.compute as pc
 
+    if pa.types.is_struct(column.type) and column.type.get_field_index("bytes") >= 0:
+        if dtype != "float32":
+            raise ValueError(f"stored as depth-map images, schema says {dtype}")
+        return decode_depth_maps(column, shape)
     if isinstance(column, pa.ChunkedArray):
         if column.num_chunks == 1:
             column = column.chunk(0)
@@ -114,14 +150,15 @@ def iter_episode_frames(
 
     for path in files:
         pf = pq.ParquetFile(path)
-        for batch in pf.iter_batches(batch_size=batch_rows, columns=[*names, "episode_index"]):
+        cols = stored_columns(names, pf.schema_arrow.names)
+        for batch in pf.iter_batches(batch_size=batch_rows, columns=[*cols.values(), "episode_index"]):
             if batch.num_rows == 0:
                 continue
             ep = batch.column("episode_index").to_numpy(zero_copy_only=False)
             arrays = {}
             for n in names:
                 try:
-                    arrays[n] = column_to_numpy(batch.column(n), *shapes[n])
+                    arrays[n] = column_to_numpy(batch.column(cols[n]), *shapes[n])
                 except ValueError as exc:
                     raise ValueError(f"{path.name}: column {n!r}: {exc}") from exc
             starts = np.flatnonzero(np.r_[True, ep[1:] != ep[:-1]])
@@ -159,12 +196,16 @@ def read_episode(
     if row is None:
         raise PixeldsError(f"{paths.root} has no episode {episode} (it has {len(eps)}: 0..{len(eps) - 1})")
     feats = info["features"]
-    shapes = {
-        n: (feats[n]["dtype"], tuple(feats[n]["shape"]))
-        for n in (names or [n for n in feature_table(1, 1) if n in feats])
-    }
+    wanted = names or list(feature_table(1, 1))
+    cols = {n: c for n, c in stored_columns(wanted, list(feats)).items() if names or c in feats}
+    shapes = {}
+    for n, c in cols.items():
+        f = feats[c]  # a depth-map image is (H, W, 1) float32; pixelds holds it as (H, W)
+        shapes[n] = (
+            ("float32", tuple(f["shape"][:2])) if f["dtype"] == "image" else (f["dtype"], tuple(f["shape"]))
+        )
     rel = info["data_path"].format(chunk_index=row["data/chunk_index"], file_index=row["data/file_index"])
     table = pq.read_table(
-        paths.root / rel, columns=[*shapes, "frame_index"], filters=[("episode_index", "==", episode)]
+        paths.root / rel, columns=[*cols.values(), "frame_index"], filters=[("episode_index", "==", episode)]
     ).sort_by("frame_index")
-    return {n: column_to_numpy(table.column(n), d, s) for n, (d, s) in shapes.items()}
+    return {n: column_to_numpy(table.column(cols[n]), d, s) for n, (d, s) in shapes.items()}

@@ -16,7 +16,7 @@ from pathlib import Path
 from pixelds.data import lerobot_compat as compat
 from pixelds.data.features import FPS, EpisodeRecord
 from pixelds.data.layout import DatasetPaths, read_json, write_json_atomic
-from pixelds.data.lerobot_io import fast_save
+from pixelds.data.lerobot_io import fast_save, stored_frame
 from pixelds.faults import fault_point
 
 SHARD_JSON = "shard.json"
@@ -95,11 +95,9 @@ class ShardWriter:
             return
         if self._ds is None:
             self._fast.__enter__()
-            self._ds = compat.lerobot_dataset_class().create(
-                self.repo_id, fps=FPS, features=self.features, root=self.tmp_dir / "dataset", use_videos=False
-            )
+            self._ds = compat.create_dataset(self.repo_id, FPS, self.features, self.tmp_dir / "dataset")
         for t in range(record.num_frames):
-            frame = {k: v[t] for k, v in record.frames.items()}
+            frame = stored_frame({k: v[t] for k, v in record.frames.items()}, self.features)
             frame["task"] = self.task_text
             self._ds.add_frame(frame)
         fault_point("save_episode")

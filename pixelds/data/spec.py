@@ -8,12 +8,18 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
-from pixelds.data.features import lerobot_features
+from pixelds.data.features import SCHEMA, lerobot_features
 from pixelds.env.config import EnvConfig
 from pixelds.env.seeds import seed_ranges, split_of, split_rule
 from pixelds.tasks.catalog import get_task
 
-FORMAT = "pixelds-dataset/1"
+FORMAT = f"pixelds-dataset/{SCHEMA}"  # what pixelds writes
+READABLE_FORMATS = {"pixelds-dataset/1": 1, FORMAT: SCHEMA}  # format -> storage schema, for reading
+
+
+def dataset_schema(meta: dict) -> int | None:
+    """The storage schema of a dataset from its ``pixelds.json``; None for a format pixelds cannot read."""
+    return READABLE_FORMATS.get(meta.get("format"))
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from pixelds.data.reading import decode_depth_maps, stored_columns
 from pixelds.env.action_space import ActionSpace
 from pixelds.errors import PixeldsError
 from pixelds.learning.augment import Episode
@@ -80,7 +81,10 @@ class DatasetEpisodes:
 
 
 def _grid(chunked, side: int) -> np.ndarray:
-    """A list<list<float>> (or datasets Array2D) column as a (N, side, side) float32 array, no Python loop."""
+    """A depth-map image column, or a list<list<float>> (datasets Array2D) one, as a (N, side, side)
+    float32 array."""
+    if pa.types.is_struct(chunked.type):
+        return decode_depth_maps(chunked, (side, side))
     arr = chunked.combine_chunks()
     if isinstance(arr, pa.ExtensionArray):
         arr = arr.storage
@@ -96,8 +100,9 @@ def load_dataset_episodes(root: Path) -> DatasetEpisodes:
     files = sorted((root / "data").glob("chunk-*/file-*.parquet"))
     if not files:
         raise PixeldsError(f"{root} has no data files")
-    tables = [pq.read_table(f, columns=COLUMNS) for f in files]
-    cols = {name: [t.column(name) for t in tables] for name in COLUMNS}
+    stored = [stored_columns(COLUMNS, pq.read_schema(f).names) for f in files]  # either storage schema
+    tables = [pq.read_table(f, columns=list(c.values())) for f, c in zip(files, stored, strict=True)]
+    cols = {name: [t.column(c[name]) for t, c in zip(tables, stored, strict=True)] for name in COLUMNS}
 
     def arr(name, dtype=None):
         parts = [np.asarray(c.combine_chunks().to_numpy(zero_copy_only=False)) for c in cols[name]]

@@ -16,8 +16,9 @@ from pixelds.learning.plotting import wilson
 LEROBOT_NOTES = """\
 - works: `PixeldsPolicy.from_pretrained(REPO_ID)` (LeRobot's own loader; importing it with
   `from pixelds.policies import PixeldsPolicy` registers the type),
-  `lerobot.policies.factory.get_policy_class("pixelds")`, `select_action` on a batch with
-  `observation.depth`, `observation.in_hand` and `observation.state`;
+  `lerobot.policies.factory.get_policy_class("pixelds")`, `select_action` and `forward` on a batch
+  from LeRobot's DataLoader over a pixelds dataset (`observation.images.depth`,
+  `observation.images.in_hand`, `observation.state`);
 - does not: `lerobot-eval` and `lerobot-record` (the tasks are PyBullet scenes of pixelds, not LeRobot
   environments or robots) and LeRobot's pre/post-processors (the network takes raw heights in metres,
   nothing is normalised); `lerobot-train` has not been tried (use `pixelds train`)."""

@@ -17,12 +17,15 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.optim.optimizers import AdamConfig
 
+from pixelds.data.features import DEPTH_MAPS
 from pixelds.learning.networks.checkpoint import FORMAT, FORMAT_VERSION, upgrade_v1_config
 from pixelds.learning.networks.config import NetworkConfig
 
-# The dataset features the network reads and the action it writes (pixelds/data/features.py).
-DEPTH, IN_HAND, STATE, ACTION = "observation.depth", "observation.in_hand", "observation.state", "action"
-EXPERT_ACTION = "action_expert"
+# The dataset features the network reads and the action it writes, under LeRobot's names: the
+# pictures are the depth-map images a dataset stores (pixelds/data/features.py).
+DEPTH, IN_HAND = DEPTH_MAPS["observation.depth"], DEPTH_MAPS["observation.in_hand"]
+STATE, ACTION, EXPERT_ACTION = "observation.state", "action", "action_expert"
+SCHEMA_1_NAMES = {DEPTH: "observation.depth", IN_HAND: "observation.in_hand"}  # datasets before the images
 
 
 @PreTrainedConfig.register_subclass("pixelds")
@@ -84,6 +87,7 @@ class PixeldsConfig(PreTrainedConfig):
         return None
 
     def validate_features(self) -> None:
-        missing = [k for k in (DEPTH, IN_HAND, STATE) if k not in (self.input_features or {})]
+        have = self.input_features or {}
+        missing = [k for k in (DEPTH, IN_HAND, STATE) if k not in have and SCHEMA_1_NAMES.get(k) not in have]
         if missing:
             raise ValueError(f"pixelds policy: input features {missing} are missing")

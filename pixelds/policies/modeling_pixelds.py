@@ -18,7 +18,7 @@ from pixelds.learning.losses import cross_entropy
 from pixelds.learning.networks import argmax_actions, build_network
 from pixelds.learning.networks.checkpoint import WEIGHTS_FILE, save_weights
 
-from .configuration_pixelds import ACTION, DEPTH, EXPERT_ACTION, IN_HAND, STATE, PixeldsConfig
+from .configuration_pixelds import ACTION, DEPTH, EXPERT_ACTION, IN_HAND, SCHEMA_1_NAMES, STATE, PixeldsConfig
 
 
 class PixeldsPolicy(PreTrainedPolicy):
@@ -30,10 +30,11 @@ class PixeldsPolicy(PreTrainedPolicy):
         self.network = build_network(config.network_config())
 
     def _inputs(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        def planes(x: torch.Tensor) -> torch.Tensor:  # (B, 1, H, W) camera layout or (B, H, W)
-            return x.squeeze(1) if x.dim() == 4 else x
+        def planes(key: str) -> torch.Tensor:  # (B, 1, H, W) depth-map images, or schema-1 (B, H, W) arrays
+            x = batch[key] if key in batch else batch[SCHEMA_1_NAMES[key]]
+            return (x.squeeze(1) if x.dim() == 4 else x).float()
 
-        return planes(batch[DEPTH]).float(), planes(batch[IN_HAND]).float(), batch[STATE].reshape(-1).float()
+        return planes(DEPTH), planes(IN_HAND), batch[STATE].reshape(-1).float()
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, torch.Tensor], **kwargs) -> torch.Tensor:

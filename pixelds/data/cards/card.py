@@ -36,7 +36,7 @@ from pixelds.data.cards.templates import (
     fill_placeholders,
     render_template,
 )
-from pixelds.data.features import FPS, feature_table
+from pixelds.data.features import DEPTH_MAPS, FPS, feature_table
 from pixelds.data.layout import DatasetPaths, atomic_path, parquet_files, read_json, writer_lock
 from pixelds.errors import PixeldsError
 
@@ -275,11 +275,25 @@ def build_values(
     values["task_description"] = meta.get("task_description") or values["task_description"]
 
     table = feature_table(env["pixels"], env["in_hand_size"])
+    in_memory = {DEPTH_MAPS[n]: n for n in DEPTH_MAPS}  # a stored depth-map image -> what it holds
     rows = []
     for name, spec in info["features"].items():
         dtype, shape = spec["dtype"], tuple(spec["shape"])
-        desc = table[name][3] if name in table else _LEROBOT_COLUMNS.get(name, "")
+        desc = table[in_memory.get(name, name)][3] if in_memory.get(name, name) in table else ""
+        desc = desc or _LEROBOT_COLUMNS.get(name, "")
+        if (spec.get("info") or {}).get("is_depth_map"):
+            dtype, desc = "image (depth map)", f"{desc}; float32 TIFF, metres"
         rows.append(f"| `{name}` | {dtype} | {_cell(shape)} | {_cell(desc)} |")
+    pixels = env["pixels"]
+    depth_key = next((k for k in in_memory if k in info["features"]), "observation.depth")
+    as_image = depth_key != "observation.depth"
+    if as_image:
+        pictures = (
+            "The heightmap and the in-hand crop are LeRobot depth-map images (`info.is_depth_map`, "
+            "float32 TIFF in metres), which LeRobot's viewers and checkers show as pictures."
+        )
+    else:
+        pictures = "This dataset stores the heightmap and the in-hand crop as 2-D float32 arrays (schema 1)."
 
     lengths = np.asarray(stats.lengths)
     tau0 = Counter(stats.tau_at_reset)
@@ -326,6 +340,10 @@ def build_values(
             "fps": str(info.get("fps", FPS)),
             "frame_dt": f"{1 / info.get('fps', FPS):g}",
             "features_table": "\n".join(rows),
+            "pictures_note": pictures,
+            "depth_key": depth_key,
+            "depth_item_shape": f"1, {pixels}, {pixels}" if as_image else f"{pixels}, {pixels}",
+            "depth_pair_shape": f"2, 1, {pixels}, {pixels}" if as_image else f"2, {pixels}, {pixels}",
             "length_min": str(int(lengths.min())),
             "length_mean": f"{lengths.mean():.2f}",
             "length_max": str(int(lengths.max())),

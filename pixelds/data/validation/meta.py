@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from pixelds.data.features import lerobot_features
+from pixelds.data.features import DEPTH_MAPS, lerobot_features, stored_name
 from pixelds.data.reading import BIG_FEATURE, LEROBOT_COLUMNS, column_to_numpy, schema_shapes
-from pixelds.data.spec import FORMAT
+from pixelds.data.spec import READABLE_FORMATS, dataset_schema
 from pixelds.data.validation.report import (
     Check,
     _Context,
@@ -96,8 +96,12 @@ def _check_structure(ctx: _Context) -> Check:
         p.add("meta/pixelds.json does not hold a JSON object")
     else:
         ctx.meta = meta
-        if meta.get("format") != FORMAT:
-            p.add(f"meta/pixelds.json: format is {meta.get('format')!r}, want {FORMAT!r}")
+        schema = dataset_schema(meta)
+        if schema is None:
+            want = " or ".join(repr(f) for f in READABLE_FORMATS)
+            p.add(f"meta/pixelds.json: format is {meta.get('format')!r}, want {want}")
+        else:
+            ctx.schema = schema
         for keys, (valid, what) in _META_FIELDS.items():
             if not valid(_field(meta, *keys)):
                 p.add(f"meta/pixelds.json: {'.'.join(keys)} is missing or not {what}")
@@ -130,8 +134,9 @@ def _check_schema(ctx: _Context) -> Check:
     p = _Problems()
     stored = ctx.info["features"]
     # JSON round trip: tuples become lists, as in info.json
-    expected = json.loads(json.dumps(lerobot_features(cfg.pixels, cfg.in_hand_size)))
-    for name in [n for n in stored if "image" in n.lower()]:
+    expected = json.loads(json.dumps(lerobot_features(cfg.pixels, cfg.in_hand_size, ctx.schema)))
+    pictures = {stored_name(n, ctx.schema) for n in DEPTH_MAPS} if ctx.schema >= 2 else set()
+    for name in [n for n in stored if "image" in n.lower() and n not in pictures]:
         p.add(f"feature {name!r} contains 'image' (lerobot would treat it as a picture)")
     for name, spec in expected.items():
         if name not in stored:
@@ -142,15 +147,22 @@ def _check_schema(ctx: _Context) -> Check:
             if not isinstance(got, dict) or got.get(key) != spec[key]:
                 have = got.get(key) if isinstance(got, dict) else got
                 p.add(f"feature {name!r}: {key} is {have!r}, want {spec[key]!r}")
+        if "info" in spec and isinstance(got, dict):
+            info = got.get("info") if isinstance(got.get("info"), dict) else {}
+            for key, want in spec["info"].items():
+                if info.get(key) != want:
+                    p.add(f"feature {name!r}: info.{key} is {info.get(key)!r}, want {want!r}")
     for name in stored:
         if name not in expected and name not in LEROBOT_COLUMNS:
             p.add(f"unexpected feature {name!r} in info.json")
     for name in LEROBOT_COLUMNS:
         if name not in stored:
             p.add(f"lerobot column {name!r} is missing from info.json features")
+    pictures_as = "depth-map images" if ctx.schema >= 2 else "2-D arrays (schema 1)"
     return p.check(
         "schema",
-        f"{len(expected)} features match the schema for pixels={cfg.pixels}, in_hand={cfg.in_hand_size}",
+        f"{len(expected)} features match the schema for pixels={cfg.pixels}, in_hand={cfg.in_hand_size}; "
+        f"pictures stored as {pictures_as}",
     )
 
 
@@ -331,12 +343,17 @@ def _check_loadability(ctx: _Context, repo_id: str | None) -> Check:
         shapes = ctx.shapes or {}
         for item, where in ((first, 0), (last, n - 1)):
             for name, (_, shape) in shapes.items():
-                if name not in item:
-                    return Check("loadability", False, f"frame {where} from LeRobotDataset has no {name!r}")
-                got = tuple(item[name].shape)
+                key = stored_name(name, ctx.schema)
+                if key not in item:
+                    return Check("loadability", False, f"frame {where} from LeRobotDataset has no {key!r}")
+                if key != name:  # a depth-map image comes as a (1, H, W) float32 tensor in metres
+                    shape = (1, *shape)
+                    if str(item[key].dtype) != "torch.float32":
+                        return Check("loadability", False, f"frame {where}: {key!r} is {item[key].dtype}")
+                got = tuple(item[key].shape)
                 if got != shape and not (shape == (1,) and got == ()):
                     return Check(
-                        "loadability", False, f"frame {where}: {name!r} has shape {got}, want {shape}"
+                        "loadability", False, f"frame {where}: {key!r} has shape {got}, want {shape}"
                     )
         if int(last["index"]) != n - 1 or int(first["index"]) != 0:
             return Check("loadability", False, "first/last frame index is not 0 / len-1")

@@ -128,6 +128,7 @@ class _Context:
     info: dict | None = None
     meta: dict | None = None
     structure_ok: bool = False
+    schema: int = 2  # how the pictures are stored (pixelds.json format): 1 arrays, 2 depth-map images
     shapes: dict[str, tuple[str, tuple[int, ...]]] | None = None
     data_files: list[Path] = field(default_factory=list)
     small: dict[str, np.ndarray] | None = None  # small columns of all rows, storage order
