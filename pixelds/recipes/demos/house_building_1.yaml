@@ -1,0 +1,24 @@
+# How few demonstrations suffice on house_building_1: recipes/imitation/house_building_1.yaml with behaviour
+# cloning on the first 1, 5, 10, 25 or all 45 train-split episodes of the same 50-episode dataset (5 are its valid
+# split, which behaviour cloning does not use); updates, copies and evaluation unchanged (results/demos.md).
+#   pixelds sweep recipes/demos/house_building_1.yaml threads=1 --parallel 2 --out results/demos/house_building_1
+name: demos-house_building_1
+task: house_building_1
+seed: 0
+seeds: [0, 1, 2]
+device: cpu
+network: {arch: equi_unet}
+algo: {name: bc, lr: 1.0e-3, batch_size: 16}
+datasets:
+  - path: outputs/datasets/finetune_house_building_1
+    generate: {episodes: 50, workers: 2}
+    permanent: true
+augment: {copies: 9}
+pretrain: {updates: 1000}
+eval: {final_episodes: 100}
+variants:
+  - {name: demos_01, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_1, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 1}]"]}
+  - {name: demos_05, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_1, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 5}]"]}
+  - {name: demos_10, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_1, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 10}]"]}
+  - {name: demos_25, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_1, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 25}]"]}
+  - {name: demos_50, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_1, generate: {episodes: 50, workers: 2}, permanent: true}]"]}
