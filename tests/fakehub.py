@@ -15,6 +15,18 @@ from huggingface_hub.utils._paths import DEFAULT_IGNORE_PATTERNS
 SECRET = "hf_SECRET123"
 
 
+def _hub_error(cls: type[Exception], message: str) -> Exception:
+    """A huggingface_hub HTTP error as the Hub would raise it: huggingface-hub 1.x wants the HTTP
+    response in the constructor, 0.x takes the message alone."""
+    try:
+        return cls(message)
+    except TypeError:
+        import httpx
+
+        request = httpx.Request("GET", "https://huggingface.co/api")
+        return cls(message, response=httpx.Response(404, request=request))
+
+
 class FakeHub:
     """Records every HfApi call lerobot and pixelds make; resolves uploads against the real files."""
 
@@ -45,9 +57,13 @@ class FakeHub:
         """hf_hub_download from what was uploaded: a file in a snapshot folder of a cache."""
         self._record("hf_hub_download", {"repo_id": repo_id, "filename": filename, "revision": revision})
         if repo_id not in self.repos:
-            raise RepositoryNotFoundError(f"404 Client Error: Repository Not Found for url: {repo_id}")
+            raise _hub_error(
+                RepositoryNotFoundError, f"404 Client Error: Repository Not Found for url: {repo_id}"
+            )
         if filename not in self.uploaded:
-            raise EntryNotFoundError(f"404 Client Error: Entry Not Found for url: {repo_id}/{filename}")
+            raise _hub_error(
+                EntryNotFoundError, f"404 Client Error: Entry Not Found for url: {repo_id}/{filename}"
+            )
         path = self.cache / repo_id.replace("/", "--") / "snapshots" / (revision or "main") / filename
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(self.uploaded[filename])

@@ -103,9 +103,9 @@ def test_each_episode_counts_tau_down_and_matches_its_seed(baseline):
 
 
 def test_depth_round_trip_is_exact_to_0_1_mm(baseline):
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from pixelds.data.lerobot_compat import open_lerobot_dataset
 
-    ds = LeRobotDataset("local/block_stacking", root=baseline)
+    ds = open_lerobot_dataset("local/block_stacking", baseline)  # metres on every lerobot
     env = pixelds.make("block_stacking", num_cubes=3)
     obs, info = env.reset(seed=500)
     obs, *_ = env.step(info["expert_action"])

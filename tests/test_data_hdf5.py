@@ -43,9 +43,9 @@ def exported(dataset, tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def frames(dataset) -> dict[int, dict[str, np.ndarray]]:
     """Episode -> feature -> (T + 1, ...) arrays, read through stock lerobot."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from pixelds.data.lerobot_compat import open_lerobot_dataset
 
-    ds = LeRobotDataset("local/block_stacking", root=dataset)
+    ds = open_lerobot_dataset("local/block_stacking", dataset)  # depth maps in metres on every lerobot
     out: dict[int, dict[str, list]] = {}
     for i in range(len(ds)):
         item = ds[i]

@@ -94,3 +94,27 @@ def test_resuming_a_schema_1_dataset_is_refused_in_one_line(tmp_path):
         generate(SPEC, 5, copy, workers=1, resume=True, progress=False)
     assert "\n" not in str(exc.value)
     assert validate(copy).ok  # nothing was changed
+
+
+def test_validation_catches_a_lerobot_that_rescales_the_heights(new, monkeypatch):
+    """lerobot 0.6+ returns depth maps in millimetres unless asked for metres: the loadability check
+    compares what LeRobotDataset returns with the stored heights, so a unit change is caught."""
+    from pixelds.data import lerobot_compat
+
+    real = lerobot_compat.open_lerobot_dataset
+
+    class InMillimetres:
+        def __init__(self, ds):
+            self.ds, self.num_episodes = ds, ds.num_episodes
+
+        def __len__(self):
+            return len(self.ds)
+
+        def __getitem__(self, i):
+            item = dict(self.ds[i])
+            item["observation.images.depth"] = item["observation.images.depth"] * 1000
+            return item
+
+    monkeypatch.setattr(lerobot_compat, "open_lerobot_dataset", lambda *a, **k: InMillimetres(real(*a, **k)))
+    check = validate(new).check("loadability")
+    assert check.status == "FAIL" and "differs from the stored heights" in check.message

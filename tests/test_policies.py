@@ -192,16 +192,16 @@ def test_lerobot_forward_is_the_behaviour_cloning_loss_on_labelled_frames(run, t
 def test_lerobot_dataloader_batches_go_straight_into_the_policy(run, tmp_path):
     """A batch from LeRobot's own DataLoader over a pixelds dataset (depth-map images) is what
     PixeldsPolicy reads: the same actions as the run's network, and a finite training loss."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     from pixelds.data.generate import generate
+    from pixelds.data.lerobot_compat import open_lerobot_dataset
     from pixelds.data.spec import GenerationSpec
     from pixelds.policies import PixeldsPolicy
 
     generate(GenerationSpec(task="block_stacking", env=ENV), 2, tmp_path / "ds", workers=1, progress=False)
     stage_policy(run, tmp_path / "repo", TARGET)
     policy = PixeldsPolicy.from_pretrained(tmp_path / "repo")
-    loader = torch.utils.data.DataLoader(LeRobotDataset("local/bs2", root=tmp_path / "ds"), batch_size=4)
+    # depth_output_unit="m" on lerobot 0.6+, which otherwise converts depth maps to millimetres
+    loader = torch.utils.data.DataLoader(open_lerobot_dataset("local/bs2", tmp_path / "ds"), batch_size=4)
     batch = next(iter(loader))
     assert tuple(batch["observation.images.depth"].shape) == (4, 1, 90, 90)
     states = [

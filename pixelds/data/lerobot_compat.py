@@ -10,6 +10,8 @@ Both write and read the same LeRobot v3.0 format. What moved between them is han
 
 * the functions ``save_episode`` looks up per episode (patched by ``lerobot_io.fast_save``):
   ``compute_episode_stats`` and ``embed_images`` in ``lerobot_dataset``, then in ``dataset_writer``;
+* ``LeRobotDataset`` returns depth maps in millimetres from 0.6 on (``depth_output_unit="mm"``, the
+  default), in metres on 0.4.4; :func:`open_lerobot_dataset` asks for metres everywhere;
 * ``write_info``: ``datasets.utils`` taking a dict, then ``datasets.io_utils`` taking a ``DatasetInfo``;
   ``write_stats``: ``datasets.utils``, then ``datasets.io_utils``;
 * the Hub look-ups made while opening a dataset: ``snapshot_download`` and ``get_safe_version`` in
@@ -59,6 +61,14 @@ def lerobot_dataset_class():
     else:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
     return LeRobotDataset
+
+
+def open_lerobot_dataset(repo_id: str, root: Path | str, **kwargs):
+    """``LeRobotDataset(repo_id, root=root, ...)`` with depth maps in metres, as stored: lerobot 0.6+
+    converts them to millimetres unless told ``depth_output_unit="m"``; 0.4.4 does not convert."""
+    if SPLIT_API:
+        kwargs.setdefault("depth_output_unit", "m")
+    return lerobot_dataset_class()(repo_id, root=root, **kwargs)
 
 
 def default_quantiles() -> list[float]:
@@ -309,6 +319,7 @@ __all__ = [
     "hub_errors",
     "large_folder_upload",
     "lerobot_dataset_class",
+    "open_lerobot_dataset",
     "lerobot_aggregate",
     "no_hub_while_loading",
     "push_ignore_patterns",

@@ -27,6 +27,7 @@ these functions depends on its version: :mod:`pixelds.data.lerobot_compat` finds
 from __future__ import annotations
 
 import contextlib
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -96,11 +97,10 @@ def fast_save() -> Iterator[None]:
             and int(np.prod(features[k]["shape"])) > BIG_ARRAY
         ]
         depth = [k for k in episode_data if (features[k].get("info") or {}).get("is_depth_map")]
-        stats = original_stats(
-            {k: v for k, v in episode_data.items() if k not in big and k not in depth},
-            features,
-            quantile_list,
-        )
+        small = {k: v for k, v in episode_data.items() if k not in big and k not in depth}
+        with warnings.catch_warnings():  # lerobot casts our bool features to uint8 for its histograms
+            warnings.filterwarnings("ignore", "Converting input from bool", RuntimeWarning)
+            stats = original_stats(small, features, quantile_list)
         for k in big:
             stats[k] = array_stats(episode_data[k], quantiles)
         for k in depth:  # (N, 1, H, W): statistics of shape (1, 1, 1), like lerobot's per-channel ones
@@ -110,8 +110,17 @@ def fast_save() -> Iterator[None]:
         return stats
 
     def embed(dataset):
-        has_images = any(getattr(f, "_type", "") == "Image" for f in dataset.features.values())
-        return original_embed(dataset) if has_images else dataset
+        import datasets
+
+        if not any(getattr(f, "_type", "") == "Image" for f in dataset.features.values()):
+            return dataset
+        shown = datasets.is_progress_bar_enabled()
+        datasets.disable_progress_bars()  # its "Map" bar per episode would interleave with ours
+        try:
+            return original_embed(dataset)
+        finally:
+            if shown:
+                datasets.enable_progress_bars()
 
     with compat.replaced_writer_functions(episode_stats, embed), compat.random_fingerprints():
         yield

@@ -18,7 +18,8 @@ LEROBOT_NOTES = """\
   `from pixelds.policies import PixeldsPolicy` registers the type),
   `lerobot.policies.factory.get_policy_class("pixelds")`, `select_action` and `forward` on a batch
   from LeRobot's DataLoader over a pixelds dataset (`observation.images.depth`,
-  `observation.images.in_hand`, `observation.state`);
+  `observation.images.in_hand`, `observation.state`; heights in metres, so on lerobot 0.6+ open the
+  dataset with `depth_output_unit="m"`);
 - does not: `lerobot-eval` and `lerobot-record` (the tasks are PyBullet scenes of pixelds, not LeRobot
   environments or robots) and LeRobot's pre/post-processors (the network takes raw heights in metres,
   nothing is normalised); `lerobot-train` has not been tried (use `pixelds train`)."""

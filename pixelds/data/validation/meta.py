@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from pixelds.data.features import DEPTH_MAPS, lerobot_features, stored_name
-from pixelds.data.reading import BIG_FEATURE, LEROBOT_COLUMNS, column_to_numpy, schema_shapes
+from pixelds.data.reading import BIG_FEATURE, LEROBOT_COLUMNS, column_to_numpy, read_episode, schema_shapes
 from pixelds.data.spec import READABLE_FORMATS, dataset_schema
 from pixelds.data.validation.report import (
     Check,
@@ -331,11 +331,10 @@ def _check_loadability(ctx: _Context, repo_id: str | None) -> Check:
     if not (ctx.structure_ok and ctx.counts_ok):
         return _skip("loadability", "needs passing structure and counts checks")
     try:
-        from pixelds.data.lerobot_compat import lerobot_dataset_class
+        from pixelds.data.lerobot_compat import open_lerobot_dataset
 
-        LeRobotDataset = lerobot_dataset_class()
         task = str(_field(ctx.meta, "generation", "task") or "dataset")
-        ds = LeRobotDataset(repo_id or f"local/{task}", root=ctx.paths.root)
+        ds = open_lerobot_dataset(repo_id or f"local/{task}", ctx.paths.root)
         n = len(ds)
         if n == 0:
             return Check("loadability", False, "LeRobotDataset opened but holds no frames")
@@ -355,6 +354,13 @@ def _check_loadability(ctx: _Context, repo_id: str | None) -> Check:
                     return Check(
                         "loadability", False, f"frame {where}: {key!r} has shape {got}, want {shape}"
                     )
+                if key != name:  # and holds the stored metres, unscaled
+                    ep, t = int(item["episode_index"]), int(item["frame_index"])
+                    stored = read_episode(ctx.paths.root, ctx.info, ep, [name])[name][t]
+                    if not np.array_equal(item[key].numpy()[0], stored):
+                        return Check(
+                            "loadability", False, f"frame {where}: {key!r} differs from the stored heights"
+                        )
         if int(last["index"]) != n - 1 or int(first["index"]) != 0:
             return Check("loadability", False, "first/last frame index is not 0 / len-1")
     except Exception as exc:  # anything lerobot raises is the finding
