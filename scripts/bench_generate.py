@@ -48,11 +48,10 @@ def run_once(task: str, episodes: int, workers: int, out: Path) -> dict:
 
 
 def depth_round_trip(out: Path, task: str) -> float:
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     import pixelds
+    from pixelds.data.lerobot_compat import open_lerobot_dataset
 
-    ds = LeRobotDataset("local/bench", root=out)
+    ds = open_lerobot_dataset("local/bench", out)  # depth maps in metres on every lerobot
     env = pixelds.make(task)
     worst = 0.0
     for ep in range(3):
@@ -62,7 +61,8 @@ def depth_round_trip(out: Path, task: str) -> float:
             int(ds.meta.episodes[ep]["dataset_from_index"]), int(ds.meta.episodes[ep]["dataset_to_index"])
         )
         for i in frames:
-            worst = max(worst, float(np.abs(ds[i]["observation.depth"].numpy() - obs["depth"]).max()))
+            stored = ds[i]["observation.images.depth"].numpy()[0]  # a (1, H, W) depth-map image
+            worst = max(worst, float(np.abs(stored - obs["depth"]).max()))
             if ds[i]["is_last"].item():
                 break
             obs, *_ = env.step(ds[i]["action"].numpy())

@@ -9,7 +9,8 @@ VENV=${VENV:-.venv312}
 [ -x "$VENV/bin/python" ] || { echo "no $VENV: run scripts/setup_py312.sh first" >&2; exit 2; }
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 "$VENV/bin/python" -c 'import sys; from pixelds.data import lerobot_compat as c; print(f"== Python {sys.version.split()[0]}, {c.describe()}")'
-"$VENV/bin/python" -m pytest -q -p no:cacheprovider tests/test_data_generate.py tests/test_buffer.py tests/test_data_hub.py
+"$VENV/bin/python" -m pytest -q -p no:cacheprovider tests/test_data_generate.py tests/test_data_schema.py tests/test_data_validate.py tests/test_data_hdf5.py \
+  tests/test_data_card.py tests/test_buffer.py tests/test_data_hub.py tests/test_policies.py tests/test_view.py
 if [ "${1:-}" != "--tests" ] && [ -x .venv/bin/pixelds ]; then
   VENV_B=$VENV bash scripts/cross_stack_check.sh
 fi
