@@ -159,6 +159,7 @@ def test_command_citation_features_and_loading_are_on_the_card(carded):
             )
         assert f"| `{name}` | {dtype} | {shape} | {desc} |" in text
     assert 'frame["observation.images.depth"].shape  # torch.Size([1, 90, 90]), metres' in text
+    assert 'LeRobotDataset("YOUR_HF_USER/pixelds-block_stacking", depth_output_unit="m")' in text
     assert "from lerobot.datasets.lerobot_dataset import LeRobotDataset" in text
     assert 'datasets.load_dataset(\n    "parquet", data_files="hf://datasets/' in text
     assert get_task("block_stacking", num_cubes=3).description in text
@@ -182,7 +183,8 @@ def test_card_is_deterministic_and_out_puts_the_preview_beside_it(dataset, carde
     assert main(["card", str(dataset), "--out", str(out), "--repo-id", "alice/bs3"]) == 0
     assert (tmp_path / "elsewhere/preview.png").is_file()
     other = out.read_text()
-    assert 'LeRobotDataset("alice/bs3")' in other and "hf://datasets/alice/bs3/data" in other
+    assert 'LeRobotDataset("alice/bs3", depth_output_unit="m")' in other
+    assert "hf://datasets/alice/bs3/data" in other
     assert (dataset / "README.md").read_text() == text  # the dataset's own card untouched
 
 

@@ -106,7 +106,7 @@ def test_push_uploads_the_dataset_with_our_card_to_the_target_repo(ds, hub, toke
     assert hub.kwargs("upload_file")["path_in_repo"] == "README.md"
     text = card.decode()
     assert card_marker(text)["repo_id"] == TARGET
-    assert f'LeRobotDataset("{TARGET}")' in text
+    assert f'LeRobotDataset("{TARGET}", depth_output_unit="m")' in text
     assert "[More Information Needed]" not in text and "This dataset was created using" not in text
     assert hub.uploaded["preview.png"][:8] == b"\x89PNG\r\n\x1a\n"
     assert hub.kwargs("create_tag")["tag"] == "v3.0"

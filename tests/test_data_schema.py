@@ -12,6 +12,7 @@ import h5py
 import numpy as np
 import pytest
 
+from pixelds.data.cards.card import card_values
 from pixelds.data.features import episode_digest
 from pixelds.data.generate import generate
 from pixelds.data.hdf5_export import export_hdf5
@@ -20,6 +21,7 @@ from pixelds.data.spec import GenerationSpec
 from pixelds.data.validation import validate
 from pixelds.errors import PixeldsError
 from pixelds.learning.prefill import load_dataset_episodes
+from pixelds.viz.view import episode_page
 
 OLD = Path(__file__).parent / "data" / "dataset_schema1"
 SPEC = GenerationSpec(task="block_stacking", env={"num_cubes": 2}, seed_start=7)  # what OLD holds
@@ -54,7 +56,9 @@ def test_new_datasets_store_depth_map_images(new):
     assert report.ok and "depth-map images" in report.check("schema").message
 
 
-def test_same_seeds_give_the_same_digests_in_both_schemas(new):
+def test_same_seeds_give_the_same_recorded_digests_in_both_schemas(new):
+    """The digests recorded at generation are over the in-memory frames, so they name the content, not
+    its storage (that the stored frames read back to them is checked by the next test and validate)."""
     old_meta, new_meta = _json(OLD / "meta/pixelds.json"), _json(new / "meta/pixelds.json")
     assert old_meta["seeds"]["kept"] == new_meta["seeds"]["kept"]
     assert old_meta["digest"] == new_meta["digest"]
@@ -70,6 +74,12 @@ def test_every_reader_gives_the_same_frames_from_either_schema(new, tmp_path):
     old_eps, new_eps = load_dataset_episodes(OLD), load_dataset_episodes(new)
     for field in ("depth", "in_hand", "action", "tau", "is_last"):
         assert np.array_equal(getattr(old_eps, field), getattr(new_eps, field)), field
+    # the card and the episode viewer
+    old_card, new_card = card_values(OLD), card_values(new)
+    assert "2-D float32 arrays (schema 1)" in old_card["pictures_note"] and old_card["depth_unit_arg"] == ""
+    assert (old_card["depth_key"], old_card["depth_item_shape"]) == ("observation.depth", "90, 90")
+    assert (new_card["depth_key"], new_card["depth_item_shape"]) == ("observation.images.depth", "1, 90, 90")
+    assert episode_page(OLD, 1).count("<img") == episode_page(new, 1).count("<img") > 0
     # the HDF5 export
     export_hdf5(OLD, tmp_path / "old.hdf5")
     export_hdf5(new, tmp_path / "new.hdf5")
@@ -90,7 +100,9 @@ def test_depth_map_statistics_are_over_pixels_in_metres(new):
 def test_resuming_a_schema_1_dataset_is_refused_in_one_line(tmp_path):
     copy = tmp_path / "old"
     shutil.copytree(OLD, copy)
-    with pytest.raises(PixeldsError, match="pixelds-dataset/1") as exc:
+    with pytest.raises(
+        PixeldsError, match="older storage pixelds-dataset/1.*generate into a new folder"
+    ) as exc:
         generate(SPEC, 5, copy, workers=1, resume=True, progress=False)
     assert "\n" not in str(exc.value)
     assert validate(copy).ok  # nothing was changed

@@ -212,6 +212,10 @@ def test_lerobot_dataloader_batches_go_straight_into_the_policy(run, tmp_path):
     np.testing.assert_array_equal(policy.select_action(batch).numpy(), _run_actions(run, states))
     loss, _ = policy.forward(batch)
     assert torch.isfinite(loss)
+    # heights in millimetres (lerobot 0.6+ without depth_output_unit="m") are refused, not acted on
+    in_mm = {**batch, "observation.images.depth": batch["observation.images.depth"] * 1000}
+    with pytest.raises(ValueError, match="depth_output_unit='m'"):
+        policy.select_action(in_mm)
 
 
 def test_dry_run_prints_the_card_and_needs_no_token(run, hub, monkeypatch, tmp_path, capsys):

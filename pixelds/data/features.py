@@ -37,6 +37,7 @@ DEPTH_MAPS = {  # in-memory name -> the stored depth-map image feature (schema 2
     "observation.depth": "observation.images.depth",
     "observation.in_hand": "observation.images.in_hand",
 }
+HELD_AS = {v: k for k, v in DEPTH_MAPS.items()}  # stored depth-map image -> the in-memory feature
 
 
 def stored_name(name: str, schema: int = SCHEMA) -> str:

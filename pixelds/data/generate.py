@@ -11,6 +11,7 @@ any number of workers. The dataset holds the first ``episodes`` kept episodes in
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import time
@@ -60,6 +61,12 @@ def check_target(paths: DatasetPaths, spec: GenerationSpec, resume: bool) -> Gen
     if existing is None:
         return None
     diff = spec.differences(existing)
+    if diff and spec.differences(dataclasses.replace(existing, format=spec.format)) == []:
+        raise PixeldsError(
+            f"{root} was written in the older storage {existing.format} (pictures as 2-D arrays); this "
+            f"pixelds writes {spec.format} and cannot extend it: generate into a new folder (the same "
+            "seeds give the same content digest)"
+        )
     if diff:
         raise PixeldsError(f"{root} holds a different dataset ({'; '.join(diff)}); choose another --out")
     if not resume:

@@ -21,8 +21,9 @@ robomimic (and the many learners that copied its loader) read demonstrations fro
 (the ``is_last`` frame only appears as ``next_obs`` of the last one, so truncated episodes keep their
 final state). ``actions`` is float32 because robomimic normalises and regresses float actions; the
 values are small integers, exact in float32, and ``actions_int`` keeps the dtype the pixel-wise
-policies index with. ``obs/depth`` is channel-less (T, H, W) like the LeRobot feature; robomimic's
-"depth" image modality wants (T, H, W, 1), so declare it low-dim or add the axis in its config.
+policies index with. ``obs/depth`` is channel-less (T, H, W), as pixelds holds it (the dataset
+stores (H, W, 1) depth-map images); robomimic's "depth" image modality wants (T, H, W, 1), so add the
+axis in its config.
 ``env_args["type"]`` is the string "pixelds", not one of robomimic's EnvType integers: the episodes
 are replayed with ``pixelds.make(env_name, **env_kwargs)``, not through robomimic's env wrappers.
 

@@ -178,7 +178,7 @@ def ensure_card(root: Path, repo_id: str, license: str | None) -> tuple[str, boo
             raise PixeldsError(
                 f"{readme} is not a pixelds card; run `pixelds card {root}` to replace it, or move it away"
             )
-        if marker.get("digest") != meta["digest"]["value"]:
+        if marker.get("digest") != meta["digest"]["value"] or marker.get("format") != meta.get("format"):
             reason = "README.md describes an earlier state of the dataset"
         elif marker.get("repo_id") != repo_id:
             rendered_for = marker.get("repo_id")

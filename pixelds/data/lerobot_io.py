@@ -1,22 +1,15 @@
 """Writing episodes with lerobot's own ``LeRobotDataset`` API, without its measured hot spots.
 
-For our heightmaps lerobot 0.4.4 would compute *per-column* statistics: it reduces a (90, 90) feature
-over the frame axis and the first image axis only, so each episode gets ten (90,) arrays (min, max, mean,
-std, q01 ... q99: 5 KB of floats per feature, measured with ``compute_episode_stats``), one value per
-heightmap column, which means nothing for an image; they are re-encoded into ``stats.json`` after every
-episode (pure-Python JSON) and each goes through a 5000-bin histogram per column. pixelds summarises
-heightmaps and in-hand crops the way lerobot summarises images: over all pixels, as statistics of shape
-(1, 1) that broadcast over the array, with
-the same keys (min, max, mean, std, count, q01 ... q99; exact quantiles). Two more costs do no work
-for us: ``datasets.Dataset.from_dict`` fingerprints each episode's table by pickling all of it (30 ms)
-to name a cache entry that is never used, and ``embed_images`` runs a ``datasets.map`` per episode
-even for a dataset without image features (9 ms).
-
 The heightmap and the in-hand crop are written as LeRobot depth-map image features (float32 TIFF,
 metres; see :mod:`pixelds.data.features`). lerobot 0.6+ writes these itself; lerobot 0.4.4 has no
 depth maps, so :func:`pixelds.data.lerobot_compat.create_dataset` gives their frames a ``.tiff`` name
-there (PNG holds no float32), and their statistics are computed here over all pixels in metres, where
-0.4.4 would have converted each frame to 8-bit RGB first.
+there (PNG holds no float32). Their statistics are computed here, over all pixels in metres (shape
+(1, 1, 1), the keys of lerobot's: min, max, mean, std, count, q01 ... q99, exact quantiles), where
+0.4.4 would have converted each frame to 8-bit RGB first. Other arrays above ``BIG_ARRAY`` elements
+(none in the current schema; the 2-D pictures of schema 1 were) get the same pooled statistics,
+where lerobot would reduce over the frame axis only and store ten per-column arrays per episode.
+``datasets.Dataset.from_dict`` fingerprints each episode's table by pickling all of it (30 ms) to
+name a cache entry that is never used.
 
 :func:`fast_save` swaps these in for the duration of one write only: the pixel-pooled statistics, a
 random fingerprint (what ``datasets`` itself uses when caching is off), and no ``embed_images`` without

@@ -1,12 +1,11 @@
-"""Combine LeRobot v3.0 datasets with identical features into one, 2-D array features included.
+"""Combine LeRobot v3.0 datasets with identical features into one (the shards of ``pixelds generate``).
 
-lerobot 0.4.4's ``aggregate_datasets`` goes through pandas, which cannot hold our 90 x 90 heightmaps
-("ArrowTypeError: Did not pass numpy.dtype object"). This merge stays in Arrow: it concatenates the
+lerobot's ``aggregate_datasets`` cannot do it on every supported lerobot (see
+:func:`pixelds.data.lerobot_compat.lerobot_aggregate`). This merge stays in Arrow: it concatenates the
 data and episode tables of the selected episodes, renumbers ``episode_index``, ``index``,
 ``task_index`` and the per-episode file pointers, aggregates the per-episode statistics with
 lerobot's own ``aggregate_stats`` and writes ``info.json``/``stats.json``/``tasks.parquet`` with
-lerobot's own writers. ``tests/test_data_merge.py`` checks it against lerobot's ``aggregate_datasets``
-on features pandas can hold, and stock ``LeRobotDataset`` loading of the result.
+lerobot's own writers. The generation, validation and cross-stack tests check the merged datasets.
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ import pyarrow.parquet as pq
 from pixelds.data import lerobot_compat as compat
 from pixelds.data.layout import read_json
 
-FRAMES_PER_FILE = 20_000  # about 14 MB of compressed 90 x 90 heightmaps per data file
+FRAMES_PER_FILE = 20_000  # a few MB of compressed 90 x 90 heightmaps per data file (about 200 B a frame)
 ROW_GROUP = 1024
 EPISODES_FILE = "meta/episodes/chunk-000/file-000.parquet"
 

@@ -63,8 +63,9 @@ def decode_depth_maps(column: Any, shape: tuple[int, ...]) -> np.ndarray:
 def column_to_numpy(column: Any, dtype: str, shape: tuple[int, ...]) -> np.ndarray:
     """A stored feature column as a ``(rows, *shape)`` array of ``dtype``; ValueError if it is not one.
 
-    Scalar ``(1,)`` features are stored as plain columns, vectors as fixed-size lists and 2-D arrays as
-    nested lists (``datasets``' Array2D extension type when ``datasets`` is imported). Every list level
+    Scalar ``(1,)`` features are stored as plain columns, vectors as fixed-size lists, 2-D arrays as
+    nested lists (``datasets``' Array2D extension type when ``datasets`` is imported) and depth-map
+    images as ``struct<bytes, path>`` (decoded by :func:`decode_depth_maps`). Every list level
     is checked against the schema's shape and the leaf type must be ``dtype`` exactly, so a digest
     computed from the result is over the very bytes that were generated.
     """

@@ -17,7 +17,7 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.optim.optimizers import AdamConfig
 
-from pixelds.data.features import DEPTH_MAPS
+from pixelds.data.features import DEPTH_MAPS, HELD_AS
 from pixelds.learning.networks.checkpoint import FORMAT, FORMAT_VERSION, upgrade_v1_config
 from pixelds.learning.networks.config import NetworkConfig
 
@@ -25,7 +25,10 @@ from pixelds.learning.networks.config import NetworkConfig
 # pictures are the depth-map images a dataset stores (pixelds/data/features.py).
 DEPTH, IN_HAND = DEPTH_MAPS["observation.depth"], DEPTH_MAPS["observation.in_hand"]
 STATE, ACTION, EXPERT_ACTION = "observation.state", "action", "action_expert"
-SCHEMA_1_NAMES = {DEPTH: "observation.depth", IN_HAND: "observation.in_hand"}  # datasets before the images
+SCHEMA_1_NAMES = {
+    DEPTH: HELD_AS[DEPTH],
+    IN_HAND: HELD_AS[IN_HAND],
+}  # what datasets before the images call them
 
 
 @PreTrainedConfig.register_subclass("pixelds")

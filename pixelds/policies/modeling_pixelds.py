@@ -20,6 +20,8 @@ from pixelds.learning.networks.checkpoint import WEIGHTS_FILE, save_weights
 
 from .configuration_pixelds import ACTION, DEPTH, EXPERT_ACTION, IN_HAND, SCHEMA_1_NAMES, STATE, PixeldsConfig
 
+MAX_HEIGHT_M = 5.0  # no scene is this tall; a batch above it is in another unit
+
 
 class PixeldsPolicy(PreTrainedPolicy):
     config_class = PixeldsConfig
@@ -31,7 +33,15 @@ class PixeldsPolicy(PreTrainedPolicy):
 
     def _inputs(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         def planes(key: str) -> torch.Tensor:  # (B, 1, H, W) depth-map images, or schema-1 (B, H, W) arrays
+            if key not in batch and SCHEMA_1_NAMES[key] not in batch:
+                raise KeyError(f"pixelds policy: the batch has no {key!r} (or {SCHEMA_1_NAMES[key]!r})")
             x = batch[key] if key in batch else batch[SCHEMA_1_NAMES[key]]
+            if x.numel() and float(x.abs().max()) > MAX_HEIGHT_M:
+                raise ValueError(
+                    f"pixelds policy: {key} holds heights up to {float(x.abs().max()):g}, more than "
+                    f"{MAX_HEIGHT_M} m: millimetres? Open the dataset with depth_output_unit='m' "
+                    "(lerobot 0.6+)"
+                )
             return (x.squeeze(1) if x.dim() == 4 else x).float()
 
         return planes(DEPTH), planes(IN_HAND), batch[STATE].reshape(-1).float()

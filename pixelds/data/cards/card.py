@@ -36,8 +36,9 @@ from pixelds.data.cards.templates import (
     fill_placeholders,
     render_template,
 )
-from pixelds.data.features import DEPTH_MAPS, FPS, feature_table
+from pixelds.data.features import FPS, HELD_AS, SCHEMA, feature_table, stored_name
 from pixelds.data.layout import DatasetPaths, atomic_path, parquet_files, read_json, writer_lock
+from pixelds.data.spec import dataset_schema
 from pixelds.errors import PixeldsError
 
 DEFAULT_LICENSE = "mit"
@@ -275,25 +276,31 @@ def build_values(
     values["task_description"] = meta.get("task_description") or values["task_description"]
 
     table = feature_table(env["pixels"], env["in_hand_size"])
-    in_memory = {DEPTH_MAPS[n]: n for n in DEPTH_MAPS}  # a stored depth-map image -> what it holds
     rows = []
     for name, spec in info["features"].items():
         dtype, shape = spec["dtype"], tuple(spec["shape"])
-        desc = table[in_memory.get(name, name)][3] if in_memory.get(name, name) in table else ""
-        desc = desc or _LEROBOT_COLUMNS.get(name, "")
+        held = HELD_AS.get(name, name)  # a stored depth-map image holds an in-memory array
+        desc = table[held][3] if held in table else _LEROBOT_COLUMNS.get(name, "")
         if (spec.get("info") or {}).get("is_depth_map"):
             dtype, desc = "image (depth map)", f"{desc}; float32 TIFF, metres"
         rows.append(f"| `{name}` | {dtype} | {_cell(shape)} | {_cell(desc)} |")
     pixels = env["pixels"]
-    depth_key = next((k for k in in_memory if k in info["features"]), "observation.depth")
-    as_image = depth_key != "observation.depth"
-    if as_image:
+    schema = dataset_schema(meta) or SCHEMA
+    depth_key = stored_name("observation.depth", schema)
+    if schema >= 2:
         pictures = (
             "The heightmap and the in-hand crop are LeRobot depth-map images (`info.is_depth_map`, "
-            "float32 TIFF in metres), which LeRobot's viewers and checkers show as pictures."
+            "float32 TIFF in metres): lerobot-doctor finds image features, and lerobot-dataset-viz "
+            "(lerobot 0.7.1) shows both per frame."
         )
+        unit_note = (
+            '# lerobot 0.6+ returns depth maps in millimetres unless depth_output_unit="m";\n'
+            "# lerobot 0.4.4 has no such argument (leave it out) and returns metres\n"
+        )
+        unit_arg = ', depth_output_unit="m"'
     else:
         pictures = "This dataset stores the heightmap and the in-hand crop as 2-D float32 arrays (schema 1)."
+        unit_note, unit_arg = "", ""
 
     lengths = np.asarray(stats.lengths)
     tau0 = Counter(stats.tau_at_reset)
@@ -320,7 +327,13 @@ def build_values(
         "again with it)."
     )
     frames_of_ep0 = stats.lengths[0] + 1 if stats.lengths else 0
-    marker = {"digest": meta["digest"]["value"], "license": license, "repo_id": repo_id, "template": task}
+    marker = {
+        "digest": meta["digest"]["value"],
+        "format": meta.get("format"),  # the digest does not tell the storage schemas apart
+        "license": license,
+        "repo_id": repo_id,
+        "template": task,
+    }
     values.update(
         {
             "license": license,
@@ -342,8 +355,10 @@ def build_values(
             "features_table": "\n".join(rows),
             "pictures_note": pictures,
             "depth_key": depth_key,
-            "depth_item_shape": f"1, {pixels}, {pixels}" if as_image else f"{pixels}, {pixels}",
-            "depth_pair_shape": f"2, 1, {pixels}, {pixels}" if as_image else f"2, {pixels}, {pixels}",
+            "depth_unit_note": unit_note,
+            "depth_unit_arg": unit_arg,
+            "depth_item_shape": f"1, {pixels}, {pixels}" if schema >= 2 else f"{pixels}, {pixels}",
+            "depth_pair_shape": f"2, 1, {pixels}, {pixels}" if schema >= 2 else f"2, {pixels}, {pixels}",
             "length_min": str(int(lengths.min())),
             "length_mean": f"{lengths.mean():.2f}",
             "length_max": str(int(lengths.max())),

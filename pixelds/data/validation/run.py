@@ -14,12 +14,14 @@ Checks, in order:
     LeRobot metadata files exist, and no merge swap (``.pixelds/swap.json``) is pending.
 ``schema``
     ``info.json`` features are :func:`~pixelds.data.features.lerobot_features` for the env config in
-    ``pixelds.json`` (plus lerobot's own index columns), and no feature name contains "image".
+    ``pixelds.json`` (plus lerobot's own index columns) in the storage its format names: the pictures
+    as depth-map images (``info.is_depth_map``, ``depth_unit`` m) or, for format 1, as 2-D arrays.
 ``counts``
     episode/frame totals in ``info.json``, ``pixelds.json``, the episodes metadata and the rows in the
     data files agree; ``episode_index``, ``frame_index`` and ``index`` are contiguous.
 ``loadability``
-    stock ``LeRobotDataset(repo_id, root=DIR)`` opens the folder and yields its first and last frame.
+    stock ``LeRobotDataset(repo_id, root=DIR)`` (asking lerobot 0.6+ for metres) opens the folder and
+    yields its first and last frame, with the pictures equal to the stored heights.
 ``frames``
     one ``is_last`` frame per episode, at its end; ``action`` is -1s exactly there; ``next.done`` on the
     last action; ``episode_seed`` constant and equal to ``seeds.kept[i]``; seeds unique, below the
@@ -63,7 +65,7 @@ CHECKS: dict[str, str] = {
     "structure": "meta/info.json (v3.0) and meta/pixelds.json parse; no interrupted merge",
     "schema": "info.json features match the pixelds schema of the env config stored in the dataset",
     "counts": "episode and frame counts agree across info.json, pixelds.json, metadata and data",
-    "loadability": "stock LeRobotDataset opens the folder and yields its first and last frame",
+    "loadability": "stock LeRobotDataset opens the folder; its first and last frame hold the stored heights",
     "frames": "is_last, action, next.done and episode_seed follow the frame conventions",
     "tau_star": "tau_star >= -1, counts down to 0 on successful episodes, 0 exactly after success",
     "split": "train/valid episode lists follow the seed rule and partition the episodes",
