@@ -100,6 +100,7 @@ def test_card_states_the_held_out_result_with_front_matter(run, tmp_path):
     assert "pixelds.load_policy" in text and f"pixelds eval {TARGET}" in text
     assert "no demonstrations" in text  # the run learned online from scratch
     assert "![learning curve](learning_curve.png)" in text
+    assert "{{" not in text and "None" not in text and "nan" not in text.lower().split()  # every value filled
 
 
 def test_push_then_load_by_id_gives_the_same_actions(run, hub, token, capfd):
@@ -151,9 +152,16 @@ def test_loaded_policy_drives_its_environment(run):
 def test_eval_and_recipe_init_accept_a_hub_id(run, hub, token, tmp_path, capsys):
     push_policy(run, TARGET, log=lambda _: None)
     out = tmp_path / "eval.json"
-    assert main(["eval", TARGET, "--episodes", "2", "--no-reference", "--out", str(out)]) == 0
+    reported = json.loads((run / "eval_info.json").read_text())
+    n = reported["n_episodes"]
+    assert main(["eval", TARGET, "--episodes", str(n), "--no-reference", "--out", str(out)]) == 0
     res = json.loads(out.read_text())
-    assert res["task"] == "block_stacking" and res["n_episodes"] == 2 and res["env"]["num_cubes"] == 2
+    assert res["task"] == "block_stacking" and res["n_episodes"] == n and res["env"]["num_cubes"] == 2
+    # the same held-out seeds give the run's own result, episode by episode
+    assert res["pc_success"] == reported["pc_success"]
+    assert [(e["seed"], e["success"], e["steps"]) for e in res["policy"]["episodes"]] == [
+        (e["seed"], e["success"], e["steps"]) for e in reported["episodes"]
+    ]
 
     cfg = _tiny_config(init=TARGET, online={"episodes": 0}, eval={"final_episodes": 0})
     train(from_dict(TrainConfig, cfg), tmp_path / "from_hub", progress=False)
