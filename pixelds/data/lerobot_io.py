@@ -74,9 +74,36 @@ def stored_frame(frame: dict[str, np.ndarray], features: dict) -> dict:
     return out
 
 
+def _image_columns(dataset) -> list[str]:
+    return [k for k, f in dataset.features.items() if getattr(f, "_type", "") == "Image"]
+
+
+def embed_image_files(dataset):
+    """``dataset`` (one episode, image columns holding file paths) with each image file's bytes in its
+    row and the path cut to the file name: what lerobot's ``embed_images`` makes, without a
+    ``datasets.map`` over the rows, which took half the writer's time."""
+    import os
+
+    import datasets
+    import pyarrow as pa
+    from datasets.table import InMemoryTable
+
+    table = dataset.data.table
+    for k in _image_columns(dataset):
+        paths = table.column(k).combine_chunks().field("path").to_pylist()
+        blobs = [Path(p).read_bytes() for p in paths]
+        names = [os.path.basename(p) for p in paths]
+        column = pa.StructArray.from_arrays(
+            [pa.array(blobs, pa.binary()), pa.array(names, pa.string())], ["bytes", "path"]
+        )
+        i = table.schema.get_field_index(k)
+        table = table.set_column(i, table.schema.field(i), column)
+    return datasets.Dataset(InMemoryTable(table), info=dataset.info, split=dataset.split)
+
+
 @contextlib.contextmanager
 def fast_save() -> Iterator[None]:
-    original_stats, original_embed = compat.writer_functions()
+    original_stats, _ = compat.writer_functions()
     default_quantiles = compat.default_quantiles()
 
     def episode_stats(episode_data, features, quantile_list=None):
@@ -103,17 +130,7 @@ def fast_save() -> Iterator[None]:
         return stats
 
     def embed(dataset):
-        import datasets
-
-        if not any(getattr(f, "_type", "") == "Image" for f in dataset.features.values()):
-            return dataset
-        shown = datasets.is_progress_bar_enabled()
-        datasets.disable_progress_bars()  # its "Map" bar per episode would interleave with ours
-        try:
-            return original_embed(dataset)
-        finally:
-            if shown:
-                datasets.enable_progress_bars()
+        return embed_image_files(dataset) if _image_columns(dataset) else dataset
 
     with compat.replaced_writer_functions(episode_stats, embed), compat.random_fingerprints():
         yield
