@@ -365,6 +365,25 @@ def test_pretraining_warms_the_learning_rate_up_from_the_update_counter(dataset,
         from_dict(TrainConfig, _cfg(dataset, **{"pretrain.warmup": -1}))
 
 
+def test_pretraining_anneals_the_learning_rate_to_lr_end_after_the_warm_up(dataset, tmp_path, monkeypatch):
+    from pixelds.typed_config import ConfigError
+
+    seen = []
+    real = Trainer._update
+
+    def update(self, algo):
+        seen.append(self.opt.param_groups[0]["lr"])
+        return real(self, algo)
+
+    monkeypatch.setattr(Trainer, "_update", update)
+    cfg = _cfg(dataset, **{"pretrain.updates": 6, "pretrain.warmup": 2, "pretrain.lr": 2e-3,
+                           "pretrain.lr_end": 0.0, "eval.final_episodes": 0})  # fmt: skip
+    train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
+    assert seen == pytest.approx([1e-3, 2e-3, 2e-3, 1.5e-3, 1e-3, 5e-4])
+    with pytest.raises(ConfigError, match="pretrain.lr_end"):
+        from_dict(TrainConfig, _cfg(dataset, **{"pretrain.lr_end": -1e-4}))
+
+
 def test_online_learning_rate_anneals_to_lr_end_over_the_online_episodes(dataset, tmp_path, monkeypatch):
     from pixelds.typed_config import ConfigError
 

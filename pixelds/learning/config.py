@@ -85,6 +85,9 @@ class PretrainSection:
     # Learning rate ramped linearly from lr / warmup to lr over the first ``warmup`` updates: early Adam
     # steps at the full rate can blow a fresh network's Q maps up (house_building_4 seed 2 diverged so).
     warmup: int = 0
+    # Learning rate annealed linearly from its warmed-up value at update ``warmup`` to this at the last
+    # update (None: held). Behaviour cloning at a constant rate still ends on a noisy arg-max.
+    lr_end: float | None = None
 
 
 @dataclass(frozen=True)
@@ -176,6 +179,8 @@ class TrainConfig:
             raise ConfigError("pretrain.warmup: must be >= 0 (0: no warm-up)")
         if self.augment.copies < 0 or self.augment.max_shift < 0:
             raise ConfigError("augment: copies and max_shift must be >= 0")
+        if self.pretrain.lr_end is not None and self.pretrain.lr_end < 0:
+            raise ConfigError("pretrain.lr_end: must be >= 0 (or null to hold the pretraining rate)")
         if self.online.lr_end is not None and self.online.lr_end < 0:
             raise ConfigError("online.lr_end: must be >= 0 (or null to hold algo.lr)")
         if self.online.exploration not in ("auto", "noise", "guided", "none"):

@@ -25,9 +25,13 @@ def warmup_factor(done: int, warmup: int) -> float:
 
 
 def pretrain_lr(cfg: TrainConfig, done: int) -> float:
-    """Learning rate of the offline update after ``done`` updates: pretrain.lr (else algo.lr), warmed up."""
-    base = cfg.pretrain.lr if cfg.pretrain.lr is not None else cfg.algo.lr
-    return base * warmup_factor(done, cfg.pretrain.warmup)
+    """Learning rate of the offline update after ``done`` updates: pretrain.lr (else algo.lr), warmed up,
+    then annealed to pretrain.lr_end over the updates after the warm-up."""
+    p = cfg.pretrain
+    base = p.lr if p.lr is not None else cfg.algo.lr
+    if p.lr_end is None or done < p.warmup:
+        return base * warmup_factor(done, p.warmup)
+    return linear_schedule(done - p.warmup, base, p.lr_end, p.updates - p.warmup)
 
 
 def online_lr(cfg: TrainConfig, episode: int) -> float:
