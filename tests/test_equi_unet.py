@@ -213,6 +213,23 @@ def test_checkpoints_load_back_and_refuse_another_arch(tmp_path: Path):
         load_weights(build_network(network_config(arch="unet", pixels=32, num_rotations=4)), folder)
 
 
+def test_the_leak_sets_how_much_gradient_a_unit_below_zero_passes():
+    """Same weights, a decoder level pushed below zero: its gradient scales with ``leak``."""
+    grads = {}
+    for leak in (0.01, 0.1):
+        torch.manual_seed(0)
+        model = build_network(network_config(arch="equi_unet", pixels=32, num_rotations=4, leak=leak))
+        depth, in_hand = scene(2, 32)
+        top = model.pick.up[-1].conv
+        with torch.no_grad():
+            top.bias.fill_(-100.0)
+        model.q_all(depth, in_hand, torch.zeros(2, dtype=torch.long)).std().backward()
+        grads[leak] = float(top.weights.grad.abs().sum())
+    assert 3 < grads[0.1] / grads[0.01]
+    with pytest.raises(ValueError, match="leak"):
+        network_config(arch="equi_unet", leak=1.0)
+
+
 def test_channels_must_be_whole_regular_fields():
     with pytest.raises(ValueError, match="multiple of 2 \\* num_rotations = 16"):
         network_config(arch="equi_unet", unet_channels=24)

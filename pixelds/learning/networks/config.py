@@ -155,6 +155,8 @@ class EquiUNetConfig(UNetConfig):
     ``stage_head``: a linear head on each primitive's invariant global context that predicts tau*, the
     optimal steps to go, trained by ``algo.stage_weight``: it makes the context carry the task's stage.
 
+    ``leak``: the negative slope of every leaky ReLU (an experiment knob; 0.01 is the measured default).
+
     ``v1_activations`` exists only so that networks saved in checkpoint format 1 compute what they
     computed: plain ReLU, with FiLM applied before it. The current design applies FiLM after a leaky
     ReLU, because a FiLM shift before the activation can push a whole decoder level below zero, where
@@ -165,10 +167,13 @@ class EquiUNetConfig(UNetConfig):
 
     arch: str = "equi_unet"
     stage_head: bool = False
+    leak: float = 0.01
     v1_activations: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if not 0 <= self.leak < 1:
+            raise ValueError(f"leak: the leaky ReLU's negative slope must be in [0, 1), got {self.leak}")
         if self.unet_channels % (2 * self.num_rotations):
             raise ValueError(
                 f"unet_channels: equi_unet needs a multiple of 2 * num_rotations = {2 * self.num_rotations} "
