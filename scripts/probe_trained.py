@@ -5,7 +5,7 @@ cross-entropy of the expert's action under the map, top-1 agreement with the exp
 decoder level of that primitive's network the share of its outputs above zero and their spread, plus
 what the Q head reads (a level near 0% positive or with a tiny spread passes almost no gradient).
 
-    .venv/bin/python scripts/probe_trained.py runs/a runs/b --dataset outputs/datasets/finetune_house_building_4
+    .venv/bin/python scripts/probe_trained.py RUN_A RUN_B --dataset outputs/datasets/finetune_house_building_4
 """
 
 from __future__ import annotations
@@ -52,25 +52,27 @@ def probe(run: str, states: list[dict]) -> dict:
         sub = [s for s in states if s["holding"] == holding]
         sub_net = getattr(net, prim)
         levels: dict[int, torch.Tensor] = {}
-        hooks = [
-            conv.register_forward_hook(lambda _m, _i, o, i=i: levels.__setitem__(i, o.detach()))
-            for i, conv in enumerate(sub_net.up)
-        ]
-        hooks.append(sub_net.head.register_forward_pre_hook(lambda _m, inp: levels.__setitem__(-1, inp[0])))
+
+        def keep(i: int, levels: dict[int, torch.Tensor] = levels):
+            return lambda _m, _i, out: levels.__setitem__(i, out.detach())
+
+        hooks = [conv.register_forward_hook(keep(i)) for i, conv in enumerate(sub_net.up)]
+        hooks.append(
+            sub_net.head.register_forward_pre_hook(lambda _m, inp, lv=levels: lv.__setitem__(-1, inp[0]))
+        )
         depth, in_hand, hold = states_to_tensors(sub, policy.device)
         q = net.q_all(depth, in_hand, hold)
         for h in hooks:
             h.remove()
         expert = torch.as_tensor(np.stack([s["expert"] for s in sub]))
         chosen, _ = argmax_actions(q)
+        n_levels = len(sub_net.up)
         out[prim] = {
             "states": len(sub),
             "ce": float(losses.cross_entropy(q, expert).mean()),
             "top1": float((chosen == expert).all(dim=1).float().mean()),
-            "levels_positive": [
-                round(float((levels[i] > 0).float().mean()), 3) for i in range(len(sub_net.up))
-            ],
-            "levels_std": [round(float(levels[i].std()), 4) for i in range(len(sub_net.up))],
+            "levels_positive": [round(float((levels[i] > 0).float().mean()), 3) for i in range(n_levels)],
+            "levels_std": [round(float(levels[i].std()), 4) for i in range(n_levels)],
             "head_input_positive": round(float((levels[-1] > 0).float().mean()), 3),
             "head_input_std": round(float(levels[-1].std()), 4),
             "uniform_ce": math.log(q[0].numel()),
@@ -90,8 +92,9 @@ def main() -> None:
         r = probe(run, states)
         for prim, row in r.items():
             print(
-                f"{run}  {prim:5s} ({row['states']} states)  CE {row['ce']:.2f} (uniform {row['uniform_ce']:.2f})  "
-                f"top-1 {100 * row['top1']:.0f}%  levels >0 {row['levels_positive']}  std {row['levels_std']}  "
+                f"{run}  {prim:5s} ({row['states']} states)  CE {row['ce']:.2f} "
+                f"(uniform {row['uniform_ce']:.2f})  top-1 {100 * row['top1']:.0f}%  "
+                f"levels >0 {row['levels_positive']}  std {row['levels_std']}  "
                 f"head input >0 {row['head_input_positive']} std {row['head_input_std']}",
                 flush=True,
             )

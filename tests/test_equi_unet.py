@@ -225,7 +225,7 @@ def test_the_leak_sets_how_much_gradient_a_unit_below_zero_passes():
             top.bias.fill_(-100.0)
         model.q_all(depth, in_hand, torch.zeros(2, dtype=torch.long)).std().backward()
         grads[leak] = float(top.weights.grad.abs().sum())
-    assert 3 < grads[0.1] / grads[0.01]
+    assert grads[0.1] / grads[0.01] > 3
     with pytest.raises(ValueError, match="leak"):
         network_config(arch="equi_unet", leak=1.0)
 
