@@ -73,7 +73,10 @@ def read_checkpoint_config(path: str | Path) -> NetworkConfig:
         raise ValueError(f"{cfg_path}: format_version {version!r}, this pixelds reads 1 and {FORMAT_VERSION}")
     try:
         data = meta.get("config")
-        config = NetworkConfig.from_dict(upgrade_v1_config(data) if version == 1 else data)
+        data = upgrade_v1_config(data) if version == 1 else data
+        if isinstance(data, dict) and data.get("arch") == "equi_unet" and "leak" not in data:
+            data = {**data, "leak": 0.01}  # saved before the slope was a field: it was 0.01
+        config = NetworkConfig.from_dict(data)
     except ValueError as err:
         raise ValueError(f"{cfg_path}: {err}") from None
     if meta.get("arch") != config.arch:
