@@ -54,7 +54,7 @@ def probe(run: str, states: list[dict]) -> dict:
         levels: dict[int, torch.Tensor] = {}
 
         def keep(i: int, levels: dict[int, torch.Tensor] = levels):
-            return lambda _m, _i, out: levels.__setitem__(i, out.detach())
+            return lambda _m, _i, out: levels.__setitem__(i, out.detach().clone())
 
         hooks = [conv.register_forward_hook(keep(i)) for i, conv in enumerate(sub_net.up)]
         hooks.append(

@@ -69,6 +69,22 @@ def test_a_reloaded_format_1_network_saves_as_format_2_with_the_same_meaning(tmp
     assert torch.allclose(q, expected["q_equi_unet_relu"], atol=1e-5, rtol=1e-4)
 
 
+def test_network_fields_added_since_a_config_was_saved_read_as_their_value_then(tmp_path):
+    from pixelds.learning.config import upgrade_stored_config
+    from pixelds.learning.networks.checkpoint import pin_saved_defaults
+
+    assert pin_saved_defaults({"arch": "equi_unet"})["leak"] == 0.01
+    assert pin_saved_defaults({"arch": "equi_unet", "leak": 0.1})["leak"] == 0.1
+    assert "leak" not in pin_saved_defaults({"arch": "unet"})
+    assert upgrade_stored_config({"network": {"arch": "equi_unet"}})["network"]["leak"] == 0.01
+    folder = save_network(load_network(V1 / "equi_unet_leaky"), tmp_path / "saved")
+    meta = json.loads((folder / "config.json").read_text())
+    del meta["config"]["leak"]
+    meta["config"]["arch"] = "equi_unet"
+    (folder / "config.json").write_text(json.dumps(meta))
+    assert read_checkpoint_config(folder).leak == 0.01
+
+
 def test_format_1_ablation_options_are_refused_with_a_reason(tmp_path):
     for change, match in (
         ({"context_cnn": 16}, "context_cnn"),

@@ -382,6 +382,11 @@ def test_pretraining_anneals_the_learning_rate_to_lr_end_after_the_warm_up(datas
     assert seen == pytest.approx([1e-3, 2e-3, 2e-3, 1.5e-3, 1e-3, 5e-4])
     with pytest.raises(ConfigError, match="pretrain.lr_end"):
         from_dict(TrainConfig, _cfg(dataset, **{"pretrain.lr_end": -1e-4}))
+    with pytest.raises(ConfigError, match="pretrain.lr_end: needs"):
+        from_dict(
+            TrainConfig,
+            _cfg(dataset, **{"pretrain.updates": 4, "pretrain.warmup": 4, "pretrain.lr_end": 0.0}),
+        )
 
 
 def test_online_learning_rate_anneals_to_lr_end_over_the_online_episodes(dataset, tmp_path, monkeypatch):

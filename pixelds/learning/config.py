@@ -85,8 +85,8 @@ class PretrainSection:
     # Learning rate ramped linearly from lr / warmup to lr over the first ``warmup`` updates: early Adam
     # steps at the full rate can blow a fresh network's Q maps up (house_building_4 seed 2 diverged so).
     warmup: int = 0
-    # Learning rate annealed linearly from its warmed-up value at update ``warmup`` to this at the last
-    # update (None: held). Behaviour cloning at a constant rate still ends on a noisy arg-max.
+    # Learning rate annealed linearly from its warmed-up value at update ``warmup`` toward this, reached
+    # after the last update (None: held). Behaviour cloning at a constant rate ends on a noisier arg-max.
     lr_end: float | None = None
 
 
@@ -181,6 +181,10 @@ class TrainConfig:
             raise ConfigError("augment: copies and max_shift must be >= 0")
         if self.pretrain.lr_end is not None and self.pretrain.lr_end < 0:
             raise ConfigError("pretrain.lr_end: must be >= 0 (or null to hold the pretraining rate)")
+        if self.pretrain.lr_end is not None and 0 < self.pretrain.updates <= self.pretrain.warmup:
+            raise ConfigError(
+                "pretrain.lr_end: needs pretrain.updates > pretrain.warmup (no updates to anneal)"
+            )
         if self.online.lr_end is not None and self.online.lr_end < 0:
             raise ConfigError("online.lr_end: must be >= 0 (or null to hold algo.lr)")
         if self.online.exploration not in ("auto", "noise", "guided", "none"):
@@ -209,11 +213,16 @@ class TrainConfig:
 
 
 def upgrade_stored_config(data: dict) -> dict:
-    """A run folder's ``config.yaml`` written before checkpoint format 2, as today's config of the same run.
+    """A run folder's ``config.yaml`` as today's config of the same run: network fields added since it was
+    written pinned to their value then, and a config from before checkpoint format 2 translated.
 
-    Those configs are recognised by ``algo.weight_decay`` (always written then, removed since). Their
-    ``equi_unet`` meant the format-1 activations unless the recipe switched both fixes on.
+    Configs from before format 2 are recognised by ``algo.weight_decay`` (always written then, removed
+    since). Their ``equi_unet`` meant the format-1 activations unless the recipe switched both fixes on.
     """
+    from pixelds.learning.networks.checkpoint import pin_saved_defaults
+
+    if isinstance(data.get("network"), dict):  # network fields added since: their value then
+        data = {**data, "network": pin_saved_defaults(data["network"])}
     algo = data.get("algo")
     if not isinstance(algo, dict) or "weight_decay" not in algo:
         return data

@@ -18,7 +18,7 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.optim.optimizers import AdamConfig
 
 from pixelds.data.features import DEPTH_MAPS, HELD_AS
-from pixelds.learning.networks.checkpoint import FORMAT, FORMAT_VERSION, upgrade_v1_config
+from pixelds.learning.networks.checkpoint import FORMAT, FORMAT_VERSION, pin_saved_defaults, upgrade_v1_config
 from pixelds.learning.networks.config import NetworkConfig
 
 # The dataset features the network reads and the action it writes, under LeRobot's names: the
@@ -69,7 +69,7 @@ class PixeldsConfig(PreTrainedConfig):
                 f"config.json: {self.format!r} version {self.format_version} is not a pixelds network"
             )
         data = upgrade_v1_config(self.config) if self.format_version == 1 else self.config
-        return NetworkConfig.from_dict(data)
+        return NetworkConfig.from_dict(pin_saved_defaults(data))
 
     @property
     def observation_delta_indices(self) -> None:

@@ -73,10 +73,9 @@ def read_checkpoint_config(path: str | Path) -> NetworkConfig:
         raise ValueError(f"{cfg_path}: format_version {version!r}, this pixelds reads 1 and {FORMAT_VERSION}")
     try:
         data = meta.get("config")
-        data = upgrade_v1_config(data) if version == 1 else data
-        if isinstance(data, dict) and data.get("arch") == "equi_unet" and "leak" not in data:
-            data = {**data, "leak": 0.01}  # saved before the slope was a field: it was 0.01
-        config = NetworkConfig.from_dict(data)
+        config = NetworkConfig.from_dict(
+            pin_saved_defaults(upgrade_v1_config(data) if version == 1 else data)
+        )
     except ValueError as err:
         raise ValueError(f"{cfg_path}: {err}") from None
     if meta.get("arch") != config.arch:
@@ -84,6 +83,18 @@ def read_checkpoint_config(path: str | Path) -> NetworkConfig:
             f"{cfg_path}: 'arch' {meta.get('arch')!r} disagrees with config arch {config.arch!r}"
         )
     return config
+
+
+# Fields added to a network config after networks were saved without them, with the value they had then:
+# a saved network keeps computing what it computed if the default changes.
+SAVED_BEFORE = {"equi_unet": {"leak": 0.01}}
+
+
+def pin_saved_defaults(data: Any) -> Any:
+    """A saved network config (checkpoint, Hub config.json or run folder) with missing fields pinned."""
+    if not isinstance(data, dict):
+        return data
+    return {**SAVED_BEFORE.get(data.get("arch"), {}), **data}
 
 
 def upgrade_v1_config(data: Any) -> dict[str, Any]:
