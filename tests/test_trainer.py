@@ -343,13 +343,9 @@ def test_init_starts_from_another_runs_network_and_augmentation_fills_the_buffer
         train(from_dict(TrainConfig, bad), tmp_path / "third", progress=False)
 
 
-def test_pretraining_warms_the_learning_rate_up_from_the_update_counter(dataset, tmp_path, monkeypatch):
-    from pixelds.learning.schedules import warmup_factor
-    from pixelds.typed_config import ConfigError
-
-    assert [warmup_factor(k, 4) for k in range(6)] == [0.25, 0.5, 0.75, 1.0, 1.0, 1.0]
-    assert warmup_factor(0, 0) == 1.0
-    seen = []
+def _record_pretrain_lrs(monkeypatch) -> list[float]:
+    """The learning rate of every offline update, in order, as the trainer sets it."""
+    seen: list[float] = []
     real = Trainer._update
 
     def update(self, algo):
@@ -357,6 +353,16 @@ def test_pretraining_warms_the_learning_rate_up_from_the_update_counter(dataset,
         return real(self, algo)
 
     monkeypatch.setattr(Trainer, "_update", update)
+    return seen
+
+
+def test_pretraining_warms_the_learning_rate_up_from_the_update_counter(dataset, tmp_path, monkeypatch):
+    from pixelds.learning.schedules import warmup_factor
+    from pixelds.typed_config import ConfigError
+
+    assert [warmup_factor(k, 4) for k in range(6)] == [0.25, 0.5, 0.75, 1.0, 1.0, 1.0]
+    assert warmup_factor(0, 0) == 1.0
+    seen = _record_pretrain_lrs(monkeypatch)
     cfg = _cfg(dataset, **{"pretrain.updates": 6, "pretrain.warmup": 4, "pretrain.lr": 2e-3,
                            "eval.final_episodes": 0})  # fmt: skip
     train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
@@ -368,14 +374,7 @@ def test_pretraining_warms_the_learning_rate_up_from_the_update_counter(dataset,
 def test_pretraining_anneals_the_learning_rate_to_lr_end_after_the_warm_up(dataset, tmp_path, monkeypatch):
     from pixelds.typed_config import ConfigError
 
-    seen = []
-    real = Trainer._update
-
-    def update(self, algo):
-        seen.append(self.opt.param_groups[0]["lr"])
-        return real(self, algo)
-
-    monkeypatch.setattr(Trainer, "_update", update)
+    seen = _record_pretrain_lrs(monkeypatch)
     cfg = _cfg(dataset, **{"pretrain.updates": 6, "pretrain.warmup": 2, "pretrain.lr": 2e-3,
                            "pretrain.lr_end": 0.0, "eval.final_episodes": 0})  # fmt: skip
     train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
