@@ -80,7 +80,6 @@ def test_network_fields_added_since_a_config_was_saved_read_as_their_value_then(
     folder = save_network(load_network(V1 / "equi_unet_leaky"), tmp_path / "saved")
     meta = json.loads((folder / "config.json").read_text())
     del meta["config"]["leak"]
-    meta["config"]["arch"] = "equi_unet"
     (folder / "config.json").write_text(json.dumps(meta))
     assert read_checkpoint_config(folder).leak == 0.01
 
