@@ -8,6 +8,7 @@ when any run does not fall below ``--max-fraction`` of the uniform loss.
 
     .venv/bin/python scripts/check_seeds.py                      # 10 seeds x 2 archs x 2 tasks, BC
     .venv/bin/python scripts/check_seeds.py --algo adet_qstar --lr 3e-4 --seeds 0 1 2
+    .venv/bin/python scripts/check_seeds.py --archs equi_unet network.leak=0.1   # recipe overrides
 
 One torch thread per run; about 40 minutes for the default 40 runs on one core of this CPU.
 """
@@ -27,7 +28,7 @@ import torch
 
 from pixelds.learning.config import TrainConfig
 from pixelds.learning.trainer import train
-from pixelds.typed_config import from_dict
+from pixelds.typed_config import apply_overrides, from_dict
 
 
 def run_one(task: str, arch: str, seed: int, args: argparse.Namespace, dataset: Path, out: Path) -> dict:
@@ -42,7 +43,7 @@ def run_one(task: str, arch: str, seed: int, args: argparse.Namespace, dataset: 
         "pretrain": {"updates": args.updates, "checkpoint_every": 0},
         "eval": {"final_episodes": 0},
     }
-    cfg = from_dict(TrainConfig, recipe)
+    cfg = from_dict(TrainConfig, apply_overrides(recipe, args.overrides))
     t0 = time.perf_counter()
     train(cfg, out, progress=False)
     with open(out / "metrics.csv") as f:
@@ -71,6 +72,7 @@ def main() -> int:
     p.add_argument("--max-fraction", type=float, default=0.7, help="pass: final CE below this x uniform")
     p.add_argument("--datasets", default="outputs/datasets", help="folder for the small expert datasets")
     p.add_argument("--json", default=None, help="also write the rows here")
+    p.add_argument("overrides", nargs="*", help="recipe overrides KEY=VALUE, as for pixelds train")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     uniform = math.log(8 * 90 * 90)

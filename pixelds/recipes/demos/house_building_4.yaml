@@ -14,7 +14,7 @@ datasets:
     generate: {episodes: 50, workers: 2}
     permanent: true
 augment: {copies: 49, per_batch: true}
-pretrain: {updates: 2500, warmup: 500}
+pretrain: {updates: 4000, warmup: 500, lr_end: 1.0e-5}
 eval: {final_episodes: 100}
 variants:
   - {name: demos_01, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 1}]"]}

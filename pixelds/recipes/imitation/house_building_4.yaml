@@ -1,5 +1,6 @@
 # Pure imitation on house_building_4: behaviour cloning of 50 expert episodes, equi_unet with the stage head, 49 SE(2)
-# copies plus a fresh SE(2) transform of every sampled transition, a 500-update warm-up (results/imitation/house_building_4.md).
+# copies plus a fresh SE(2) transform of every sampled transition, 4000 updates: a 500-update warm-up, then the rate
+# annealed linearly to 1e-5 (results/imitation/house_building_4.md, results/ablation/house_building_4_seed1.md).
 #   pixelds sweep recipes/imitation/house_building_4.yaml threads=1 --parallel 2 --out results/imitation/house_building_4
 name: imitation-house_building_4
 task: house_building_4
@@ -13,5 +14,5 @@ datasets:
     generate: {episodes: 50, workers: 2}
     permanent: true
 augment: {copies: 49, per_batch: true}
-pretrain: {updates: 2500, warmup: 500}
+pretrain: {updates: 4000, warmup: 500, lr_end: 1.0e-5}
 eval: {final_episodes: 100}

@@ -6,7 +6,8 @@ name: thesis_cpu-4.3-block_stacking
 task: block_stacking
 seeds: [0, 1, 2]
 device: cpu
-network: {arch: equi_unet}
+# leak 0.01: the network every format-2 run of this comparison was made on (docs/networks.md).
+network: {arch: equi_unet, leak: 0.01}
 algo: {name: dqn, lr: 3.0e-4, gamma: 0.5}
 buffer: {capacity: 100000}
 online:
