@@ -3,6 +3,7 @@ overrides, variants and seeds resolve; sweep and plot work end to end on a tiny 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -47,12 +48,22 @@ def test_every_shipped_recipe_resolves(path):
         assert cfg.online.episodes == 0 and cfg.algo.name == "bc" and cfg.pretrain.updates > 0
         assert cfg.datasets[0].generate.episodes == 50 and cfg.augment.copies >= 9
     if path.name == "house_building_4.yaml" and "imitation/" in str(path):
-        # What the demonstrations alone give: the finetune recipe's pretraining, plus fresh transforms of
-        # every batch from the first update (the finetune recipe adds them in its online phase only).
+        # What the demonstrations alone give: the finetune recipe's network and data, with fresh transforms of
+        # every batch from the first update (the finetune recipe adds them in its online phase only) and a
+        # longer pretraining annealed to a low rate, since no online phase follows it.
         ft = plan_runs(load_recipe(path.parents[1] / "finetune" / path.name), Path("/tmp/never"))[0].config
         assert (cfg.network, cfg.datasets, cfg.augment.copies) == (ft.network, ft.datasets, ft.augment.copies)
         assert cfg.augment.per_batch and ft.augment.per_batch_online and not ft.augment.per_batch
-        assert (cfg.pretrain.updates, cfg.pretrain.warmup) == (ft.pretrain.updates, ft.pretrain.warmup)
+        assert cfg.pretrain.warmup == ft.pretrain.warmup and cfg.pretrain.updates > ft.pretrain.updates
+        assert cfg.pretrain.lr_end is not None and cfg.pretrain.lr_end < cfg.algo.lr / 10
+    if path.parent.name == "demos":  # the curve's last point is the imitation recipe itself
+        demos_50 = next(r.config for r in runs if r.config.name.endswith("demos_50"))
+        imit = plan_runs(load_recipe(path.parents[1] / "imitation" / path.name), Path("/tmp/never"))[0].config
+        same = ("task", "algo", "augment", "pretrain", "online", "eval")
+        assert all(getattr(demos_50, k) == getattr(imit, k) for k in same), path
+        # block_stacking's curve keeps the leak its first points were measured with.
+        leak = {"leak": demos_50.network.leak} if path.stem == "block_stacking" else {}
+        assert demos_50.network == dataclasses.replace(imit.network, **leak)
 
 
 def _write(tmp_path, data) -> Path:

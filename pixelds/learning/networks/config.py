@@ -155,7 +155,9 @@ class EquiUNetConfig(UNetConfig):
     ``stage_head``: a linear head on each primitive's invariant global context that predicts tau*, the
     optimal steps to go, trained by ``algo.stage_weight``: it makes the context carry the task's stage.
 
-    ``leak``: the negative slope of every leaky ReLU (an experiment knob; 0.01 is the measured default).
+    ``leak``: the negative slope of every leaky ReLU. 0.1 passes a tenth of the gradient through a unit
+    below zero, so a decoder level pushed there keeps learning; networks saved before the field existed
+    used 0.01 and keep it (``checkpoint.SAVED_BEFORE``).
 
     ``v1_activations`` exists only so that networks saved in checkpoint format 1 compute what they
     computed: plain ReLU, with FiLM applied before it. The current design applies FiLM after a leaky
@@ -167,7 +169,7 @@ class EquiUNetConfig(UNetConfig):
 
     arch: str = "equi_unet"
     stage_head: bool = False
-    leak: float = 0.01
+    leak: float = 0.1
     v1_activations: bool = False
 
     def __post_init__(self) -> None:

@@ -16,7 +16,7 @@ Group and fields (library: e2cnn, which builds the steerable filter bases; see t
 * Exact to float error for rotations by 90 degrees (the pixel grid maps onto itself; the input is padded
   symmetrically to a multiple of 2^depth so every max pool and upsample maps blocks onto blocks);
   approximate for the other multiples of pi / R, which pixels cannot represent exactly.
-* Activations are leaky ReLUs (slope ``leak``, 0.01), and each decoder level applies FiLM after its
+* Activations are leaky ReLUs (slope ``leak``, 0.1), and each decoder level applies FiLM after its
   activation: a FiLM shift before it can drive a whole level below zero, where the map goes flat and
   no gradient reaches it again; the leak keeps a unit that went negative trainable.
 * The Q head starts at 1/100 of the He scale, so every seed begins from a nearly flat map (the

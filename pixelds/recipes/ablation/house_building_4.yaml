@@ -7,7 +7,7 @@ task: house_building_4
 seed: 0
 seeds: [0]
 device: cpu
-network: {arch: equi_unet, stage_head: true}
+network: {arch: equi_unet, stage_head: true, leak: 0.01}
 algo: {name: bc, lr: 1.0e-3, batch_size: 16, stage_weight: 1.0}
 datasets:
   - path: outputs/datasets/finetune_house_building_4
@@ -17,8 +17,8 @@ augment: {copies: 9}
 pretrain: {updates: 2500}
 eval: {final_episodes: 100}
 variants:
-  # Arm names are the study's (results/ablation/house_building_4.md); "leaky" arms are the current network,
-  # the others the format-1 one (plain ReLU, FiLM before it).
+  # Arm names are the study's (results/ablation/house_building_4.md); "leaky" arms are the format-2 network with
+  # the slope it had then (0.01), the others the format-1 one (plain ReLU, FiLM before it).
   - {name: copies9, overrides: [augment.copies=9, network.v1_activations=true]}
   - {name: copies49, overrides: [augment.copies=49, network.v1_activations=true]}
   - {name: copies49_fresh, overrides: [augment.copies=49, augment.per_batch=true, network.v1_activations=true]}

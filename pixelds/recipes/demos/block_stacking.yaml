@@ -7,7 +7,8 @@ task: block_stacking
 seed: 0
 seeds: [0, 1, 2]
 device: cpu
-network: {arch: equi_unet}
+# leak 0.01: the network this curve's first runs were made on, kept so that every point uses one network.
+network: {arch: equi_unet, leak: 0.01}
 algo: {name: bc, lr: 1.0e-3, batch_size: 16}
 datasets:
   - path: outputs/datasets/finetune_block_stacking
