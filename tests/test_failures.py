@@ -44,7 +44,12 @@ def test_each_mode_is_recognised_by_the_first_step_without_progress():
         assert report["modes"][mode] == 1 and sum(report["modes"].values()) == 1, mode
     # Yaw 7 against 0 is one step apart modulo R: an offset, not a rotation failure.
     report = classify_failures([record([ok_pick, step(1, (30, 30, 7), (30, 30, 0), 3, 4)])], R)
-    assert report["modes"]["place_offset"] == 1
+    assert report["modes"]["place_offset"] == 1 and report["at_tau"] == {"place_offset": {3: 1}}
+    # Where each failure happened: two wrong first picks (tau* 4) and one after a good pick and place.
+    ok_place = step(1, (30, 30, 0), (30, 30, 0), 3, 2)
+    wrong = [record([step(0, (40, 40, 0), (10, 10, 0), 4, 5)]) for _ in range(2)]
+    wrong.append(record([ok_pick, ok_place, step(0, (40, 40, 0), (10, 10, 0), 2, 3)]))
+    assert classify_failures(wrong, R)["at_tau"] == {"pick_wrong_object": {4: 2, 2: 1}}
     assert classify_failures([record([ok_pick], success=True)], R)["failed"] == 0
 
 

@@ -111,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
                 print(f"  failures of the policy ({report['failed']} of {report['episodes']} episodes):")
                 for mode, count in report["modes"].items():
                     if count:
-                        print(f"    {mode:18s} {count:4d}  {FAILURE_MODES[mode]}")
+                        where = ", ".join(f"{n} at tau* {t}" for t, n in report["at_tau"][mode].items())
+                        print(f"    {mode:18s} {count:4d}  {FAILURE_MODES[mode]} ({where})")
                 print(f"    {'loops':18s} {report['loops']:4d}  came back to an earlier tau* (put back)")
         env.close()
         out.update(

@@ -131,8 +131,11 @@ def classify_failures(records: list[dict], num_rotations: int) -> dict:
 
     A *loop* is a failed, truncated episode in which the scene came back to a tau* it had before after
     a pick and a place (the policy put an object back where it had been, or somewhere as good).
+    ``at_tau`` gives, per mode, the tau* of the state where it happened: which decision of the plan
+    fails (the first pick of a task, a later one) is often the question.
     """
     counts = dict.fromkeys(FAILURE_MODES, 0)
+    at_tau: dict[str, dict[int, int]] = {}
     loops = 0
     failed = [r for r in records if not r["success"]]
     for rec in failed:
@@ -140,11 +143,16 @@ def classify_failures(records: list[dict], num_rotations: int) -> dict:
         first = next((s for s in steps if s["tau_next"] < 0 or s["tau_next"] >= s["tau"]), None)
         if first is None:
             continue  # ran out of steps while still progressing
-        counts[_failure_mode(first, num_rotations)] += 1
+        mode = _failure_mode(first, num_rotations)
+        counts[mode] += 1
+        by_tau = at_tau.setdefault(mode, {})
+        by_tau[first["tau"]] = by_tau.get(first["tau"], 0) + 1
         taus = [s["tau"] for s in steps if not s["holding"]]
         if not rec["invalid"] and len(taus) > len(set(taus)):
             loops += 1
-    return {"failed": len(failed), "episodes": len(records), "modes": counts, "loops": loops}
+    at_tau = {m: dict(sorted(t.items(), reverse=True)) for m, t in at_tau.items()}
+    return {"failed": len(failed), "episodes": len(records), "modes": counts, "at_tau": at_tau,
+            "loops": loops}  # fmt: skip
 
 
 def _failure_mode(step: dict, num_rotations: int) -> str:
