@@ -8,7 +8,7 @@ when any run does not fall below ``--max-fraction`` of the uniform loss.
 
     .venv/bin/python scripts/check_seeds.py                      # 10 seeds x 2 archs x 2 tasks, BC
     .venv/bin/python scripts/check_seeds.py --algo adet_qstar --lr 3e-4 --seeds 0 1 2
-    .venv/bin/python scripts/check_seeds.py --archs equi_unet network.leak=0.1   # recipe overrides
+    .venv/bin/python scripts/check_seeds.py --archs equi_unet --set network.leak=0.01   # a recipe override
 
 One torch thread per run; about 40 minutes for the default 40 runs on one core of this CPU.
 """
@@ -28,10 +28,10 @@ import torch
 
 from pixelds.learning.config import TrainConfig
 from pixelds.learning.trainer import train
-from pixelds.typed_config import apply_overrides, from_dict
+from pixelds.typed_config import ConfigError, apply_overrides, from_dict
 
 
-def run_one(task: str, arch: str, seed: int, args: argparse.Namespace, dataset: Path, out: Path) -> dict:
+def make_config(task: str, arch: str, seed: int, args: argparse.Namespace, dataset: Path) -> TrainConfig:
     recipe = {
         "name": f"seedcheck-{task}-{arch}-{seed}",
         "task": task,
@@ -43,7 +43,11 @@ def run_one(task: str, arch: str, seed: int, args: argparse.Namespace, dataset: 
         "pretrain": {"updates": args.updates, "checkpoint_every": 0},
         "eval": {"final_episodes": 0},
     }
-    cfg = from_dict(TrainConfig, apply_overrides(recipe, args.overrides))
+    return from_dict(TrainConfig, apply_overrides(recipe, args.overrides))
+
+
+def run_one(cfg: TrainConfig, out: Path) -> dict:
+    task, arch, seed = cfg.task, cfg.network.arch, cfg.seed
     t0 = time.perf_counter()
     train(cfg, out, progress=False)
     with open(out / "metrics.csv") as f:
@@ -72,17 +76,23 @@ def main() -> int:
     p.add_argument("--max-fraction", type=float, default=0.7, help="pass: final CE below this x uniform")
     p.add_argument("--datasets", default="outputs/datasets", help="folder for the small expert datasets")
     p.add_argument("--json", default=None, help="also write the rows here")
-    p.add_argument("overrides", nargs="*", help="recipe overrides KEY=VALUE, as for pixelds train")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="a recipe override, as for pixelds train (repeatable)")  # fmt: skip
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     uniform = math.log(8 * 90 * 90)
+    datasets = {task: Path(args.datasets) / f"seedcheck_{task}_{args.episodes}" for task in args.tasks}
+    try:  # every config before the first run, so that a bad override fails in a second, not an hour in
+        configs = {(t, a, s): make_config(t, a, s, args, datasets[t])
+                   for t in args.tasks for a in args.archs for s in args.seeds}  # fmt: skip
+    except ConfigError as err:
+        sys.exit(f"check_seeds: {err}")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for task in args.tasks:
-            dataset = Path(args.datasets) / f"seedcheck_{task}_{args.episodes}"
             for arch in args.archs:
                 for seed in args.seeds:
-                    row = run_one(task, arch, seed, args, dataset, Path(tmp) / f"{task}-{arch}-{seed}")
+                    row = run_one(configs[task, arch, seed], Path(tmp) / f"{task}-{arch}-{seed}")
                     row["alive"] = row["final_ce"] < args.max_fraction * uniform
                     rows.append(row)
                     print(

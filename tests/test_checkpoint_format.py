@@ -3,6 +3,7 @@ by the format-1 code with the Q maps it computed on a fixed batch)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -16,7 +17,9 @@ from pixelds.learning.networks import (
     EquiUNetConfig,
     FCNConfig,
     UNetConfig,
+    build_network,
     load_network,
+    load_weights,
     network_config,
     read_checkpoint_config,
     save_network,
@@ -82,6 +85,11 @@ def test_network_fields_added_since_a_config_was_saved_read_as_their_value_then(
     del meta["config"]["leak"]
     (folder / "config.json").write_text(json.dumps(meta))
     assert read_checkpoint_config(folder).leak == 0.01
+    # Its weights go only into a network with that slope (a recipe's init: builds one from the recipe).
+    at_default = dataclasses.replace(read_checkpoint_config(folder), leak=0.1)
+    with pytest.raises(ValueError, match="set network.leak: 0.01"):
+        load_weights(build_network(at_default), folder)
+    load_weights(build_network(dataclasses.replace(at_default, leak=0.01)), folder)
 
 
 def test_format_1_ablation_options_are_refused_with_a_reason(tmp_path):

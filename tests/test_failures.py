@@ -49,7 +49,7 @@ def test_each_mode_is_recognised_by_the_first_step_without_progress():
     ok_place = step(1, (30, 30, 0), (30, 30, 0), 3, 2)
     wrong = [record([step(0, (40, 40, 0), (10, 10, 0), 4, 5)]) for _ in range(2)]
     wrong.append(record([ok_pick, ok_place, step(0, (40, 40, 0), (10, 10, 0), 2, 3)]))
-    assert classify_failures(wrong, R)["at_tau"] == {"pick_wrong_object": {4: 2, 2: 1}}
+    assert list(classify_failures(wrong, R)["at_tau"]["pick_wrong_object"].items()) == [(4, 2), (2, 1)]
     assert classify_failures([record([ok_pick], success=True)], R)["failed"] == 0
 
 

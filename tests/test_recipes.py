@@ -59,11 +59,13 @@ def test_every_shipped_recipe_resolves(path):
     if path.parent.name == "demos":  # the curve's last point is the imitation recipe itself
         demos_50 = next(r.config for r in runs if r.config.name.endswith("demos_50"))
         imit = plan_runs(load_recipe(path.parents[1] / "imitation" / path.name), Path("/tmp/never"))[0].config
-        same = ("task", "algo", "augment", "pretrain", "online", "eval")
+        same = ("task", "env", "init", "algo", "datasets", "buffer", "augment", "pretrain", "online", "eval")
         assert all(getattr(demos_50, k) == getattr(imit, k) for k in same), path
-        # block_stacking's curve keeps the leak its first points were measured with.
-        leak = {"leak": demos_50.network.leak} if path.stem == "block_stacking" else {}
-        assert demos_50.network == dataclasses.replace(imit.network, **leak)
+        if path.stem == "block_stacking":  # its curve keeps the slope its first points were measured with
+            assert demos_50.network.leak == 0.01 and imit.network.leak != 0.01
+            assert demos_50.network == dataclasses.replace(imit.network, leak=0.01)
+        else:
+            assert demos_50.network == imit.network
 
 
 def _write(tmp_path, data) -> Path:

@@ -151,8 +151,13 @@ def classify_failures(records: list[dict], num_rotations: int) -> dict:
         if not rec["invalid"] and len(taus) > len(set(taus)):
             loops += 1
     at_tau = {m: dict(sorted(t.items(), reverse=True)) for m, t in at_tau.items()}
-    return {"failed": len(failed), "episodes": len(records), "modes": counts, "at_tau": at_tau,
-            "loops": loops}  # fmt: skip
+    return {
+        "failed": len(failed),
+        "episodes": len(records),
+        "modes": counts,
+        "at_tau": at_tau,
+        "loops": loops,
+    }
 
 
 def _failure_mode(step: dict, num_rotations: int) -> str:

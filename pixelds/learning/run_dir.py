@@ -42,8 +42,9 @@ EXECUTION_KEYS = ("threads", "seeds", "variants")
 
 
 def _identity(config: dict) -> dict:
-    """What a run computes: execution keys dropped, and a temperature that is every phase algorithm's
-    own default written as the default (None), as configs written before that default existed hold it."""
+    """What a run computes: execution keys dropped, a temperature that is every phase algorithm's own
+    default written as the default (None), as configs written before that default existed hold it, and
+    no leaky-ReLU slope for a network with format-1 activations, which have none."""
     from pixelds.learning.algorithms import ALGORITHMS
 
     out = {k: v for k, v in config.items() if k not in EXECUTION_KEYS}
@@ -52,6 +53,9 @@ def _identity(config: dict) -> dict:
     own = {ALGORITHMS[n].temperature for n in phases if n in ALGORITHMS}
     if algo.get("temperature") is not None and own == {algo["temperature"]}:
         out["algo"] = {**algo, "temperature": None}
+    network = out.get("network") or {}
+    if network.get("v1_activations"):  # plain ReLUs: the slope computes nothing
+        out["network"] = {k: v for k, v in network.items() if k != "leak"}
     return out
 
 

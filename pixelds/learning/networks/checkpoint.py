@@ -102,7 +102,8 @@ def upgrade_v1_config(data: Any) -> dict[str, Any]:
 
     Format 1 stored every architecture's fields in one flat config; the ones another architecture has
     had no effect and are dropped. The equivariant U-Net's ``film_after_relu`` / ``leaky_relu`` pair is
-    either the current design (True, 0.01) or the original one (False, 0: ``v1_activations``);
+    either the format-2 design at slope 0.01 (True, 0.01; ``leak`` 0.01) or the original one (False, 0:
+    ``v1_activations``);
     ``head_scale`` only scaled the initial weights, so the saved weights already hold it.
     """
     if not isinstance(data, dict) or not isinstance(data.get("arch"), str):
@@ -158,6 +159,12 @@ def load_weights(net: PixelQNetwork, path: str | Path) -> PixelQNetwork:
             f"{folder}: the checkpoint's network {'uses' if saved else 'does not use'} format-1 activations "
             f"and this one {'does' if own_v1 else 'does not'}: the same weights would compute another "
             f"function (set network.v1_activations: {str(saved).lower()})"
+        )
+    saved_leak, own_leak = getattr(config, "leak", None), getattr(net.config, "leak", None)
+    if not saved and saved_leak != own_leak:
+        raise ValueError(
+            f"{folder}: the checkpoint's network has leaky ReLU slope {saved_leak} and this one {own_leak}: "
+            f"the same weights would compute another function (set network.leak: {saved_leak})"
         )
     weights = folder / WEIGHTS_FILE
     if not weights.is_file():
