@@ -170,3 +170,25 @@ def test_run_folders_written_before_per_algorithm_temperatures_compare_as_what_t
     assert run.belongs_to(resolve(load_recipe(recipe, [v1, "algo.temperature=1.0"]), "adet_qstar", 0))
     dagger = RunDir(shutil.copytree(root / "dagger/seed-0", tmp_path / "dagger"))
     assert dagger.belongs_to(resolve(load_recipe(recipe, [v1, "algo.temperature=1.0"]), "dagger", 0))
+
+
+def test_a_run_folder_saved_before_the_slope_existed_belongs_only_to_its_own_network(tmp_path):
+    import yaml
+
+    from pixelds.learning.run_dir import RunDir
+
+    def config(**network):
+        return from_dict(TrainConfig, {"network": {"arch": "equi_unet", **network}})
+
+    def saved(**network):  # a run folder from before network.leak existed
+        folder = tmp_path / f"run-{len(list(tmp_path.iterdir()))}"
+        folder.mkdir()
+        data = to_dict(config(**network))
+        del data["network"]["leak"]
+        (folder / "config.yaml").write_text(yaml.safe_dump(data))
+        return RunDir(folder)
+
+    old = saved()
+    assert old.belongs_to(config(leak=0.01)) and not old.belongs_to(config())
+    # Format-1 activations are plain ReLUs: no slope to disagree on.
+    assert saved(v1_activations=True).belongs_to(config(v1_activations=True))
