@@ -1,7 +1,8 @@
 """Probe trained networks on a dataset's expert states: which primitive is wrong, and which layer is off.
 
 For each run (or network folder) prints, separately for pick states and place states: the
-cross-entropy of the expert's action under the map, top-1 agreement with the expert, and for every
+cross-entropy of the expert's action under the map, top-1 agreement with the expert, the share of the
+map's actions scored above the expert's (a value-only network's cross-entropy says little), and for every
 decoder level of that primitive's network the share of its outputs above zero and their spread, plus
 what the Q head reads (a level near 0% positive or with a tiny spread passes almost no gradient).
 
@@ -66,11 +67,16 @@ def probe(run: str, states: list[dict]) -> dict:
             h.remove()
         expert = torch.as_tensor(np.stack([s["expert"] for s in sub]))
         chosen, _ = argmax_actions(q)
+        q_expert = q[torch.arange(len(sub)), expert[:, 2], expert[:, 0], expert[:, 1]]
+        above = (q.flatten(1) > q_expert[:, None]).float().mean(dim=1)
         n_levels = len(sub_net.up)
         out[prim] = {
             "states": len(sub),
             "ce": float(losses.cross_entropy(q, expert).mean()),
             "top1": float((chosen == expert).all(dim=1).float().mean()),
+            "above_expert": float(above.mean()),
+            "q_expert": float(q_expert.mean()),
+            "q_max": float(q.flatten(1).amax(dim=1).mean()),
             "levels_positive": [round(float((levels[i] > 0).float().mean()), 3) for i in range(n_levels)],
             "levels_std": [round(float(levels[i].std()), 4) for i in range(n_levels)],
             "head_input_positive": round(float((levels[-1] > 0).float().mean()), 3),
@@ -94,6 +100,8 @@ def main() -> None:
             print(
                 f"{run}  {prim:5s} ({row['states']} states)  CE {row['ce']:.2f} "
                 f"(uniform {row['uniform_ce']:.2f})  top-1 {100 * row['top1']:.0f}%  "
+                f"above expert {100 * row['above_expert']:.1f}%  "
+                f"Q expert / max {row['q_expert']:.3f} / {row['q_max']:.3f}  "
                 f"levels >0 {row['levels_positive']}  std {row['levels_std']}  "
                 f"head input >0 {row['head_input_positive']} std {row['head_input_std']}",
                 flush=True,
