@@ -68,7 +68,8 @@ def probe(run: str, states: list[dict]) -> dict:
         expert = torch.as_tensor(np.stack([s["expert"] for s in sub]))
         chosen, _ = argmax_actions(q)
         q_expert = q[torch.arange(len(sub)), expert[:, 2], expert[:, 0], expert[:, 1]]
-        above = (q.flatten(1) > q_expert[:, None]).float().mean(dim=1)
+        flat = q.flatten(1)
+        above = (flat > q_expert[:, None]).float().mean(dim=1)
         n_levels = len(sub_net.up)
         out[prim] = {
             "states": len(sub),
@@ -76,7 +77,7 @@ def probe(run: str, states: list[dict]) -> dict:
             "top1": float((chosen == expert).all(dim=1).float().mean()),
             "above_expert": float(above.mean()),
             "q_expert": float(q_expert.mean()),
-            "q_max": float(q.flatten(1).amax(dim=1).mean()),
+            "q_max": float(flat.amax(dim=1).mean()),
             "levels_positive": [round(float((levels[i] > 0).float().mean()), 3) for i in range(n_levels)],
             "levels_std": [round(float(levels[i].std()), 4) for i in range(n_levels)],
             "head_input_positive": round(float((levels[-1] > 0).float().mean()), 3),
