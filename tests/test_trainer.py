@@ -322,6 +322,45 @@ def test_selection_reports_the_best_network_on_selection_seeds(dataset, tmp_path
         from_dict(TrainConfig, _cfg(dataset, **selecting, **{"eval.valid_seed_start": 999_999_000}))
 
 
+def test_pretraining_selects_on_selection_seeds_and_split_all_adds_valid(dataset, tmp_path, monkeypatch):
+    import torch
+
+    from pixelds.learning.networks import load_network
+    from pixelds.learning.run_dir import find_network
+    from pixelds.typed_config import ConfigError
+
+    cfg = from_dict(
+        TrainConfig,
+        _cfg(dataset, **{"pretrain.updates": 6, "pretrain.select_every": 2, "eval.valid_episodes": 1,
+                         "eval.final_episodes": 2, "datasets": [{"path": str(dataset), "split": "all"}]}),
+    )  # fmt: skip
+    # Scripted selection scores after updates 2, 4 and 6 make update 4's network the one reported.
+    scores, scored = iter([50.0, 100.0, 50.0]), []
+    real = Trainer.evaluate
+
+    def evaluate(self, net, episodes, policy=None, seed_start=None):
+        if seed_start == cfg.eval.valid_seed_start:
+            scored.append((self.state.updates, {k: v.clone() for k, v in net.state_dict().items()}))
+            return {"pc_success": next(scores), "n_episodes": episodes}
+        return real(self, net, episodes, policy, seed_start)
+
+    monkeypatch.setattr(Trainer, "evaluate", evaluate)
+    result = train(cfg, tmp_path / "run", progress=False)
+    assert [u for u, _ in scored] == [2, 4, 6]
+    assert (result["selection"]["updates"], result["selection"]["valid_success"]) == (4, 1.0)
+    best = load_network(find_network(tmp_path / "run")).state_dict()
+    assert all(torch.equal(best[k], v) for k, v in scored[1][1].items())
+    # split: all takes the valid split's episodes too (24 generated, the train split holds fewer).
+    assert result["prefill"]["episodes"] == 24
+    train_only = Trainer(from_dict(TrainConfig, _cfg(dataset)), tmp_path / "other", progress=False)
+    assert train_only._build_buffer([str(dataset)])["episodes"] < 24
+
+    with pytest.raises(ConfigError, match="needs eval.valid_episodes"):
+        from_dict(TrainConfig, _cfg(dataset, **{"pretrain.select_every": 2}))
+    with pytest.raises(ConfigError, match="must be train or all"):
+        from_dict(TrainConfig, _cfg(dataset, datasets=[{"path": str(dataset), "split": "valid"}]))
+
+
 def test_init_starts_from_another_runs_network_and_augmentation_fills_the_buffer(dataset, tmp_path):
     from pixelds.learning.networks import load_network
     from pixelds.learning.run_dir import find_network

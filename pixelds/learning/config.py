@@ -33,7 +33,10 @@ class DatasetSection:
 
     path: str = ""
     generate: GenerateSection | None = None
-    max_episodes: int | None = None  # use at most this many (train split) episodes
+    max_episodes: int | None = None  # use at most this many of the split's episodes
+    # Which of the dataset's episodes to pre-fill from: its train split, or all of them (its valid split is
+    # for scoring imitation on unseen expert states; a run scored on held-out seeds can learn from it).
+    split: str = "train"
     permanent: bool = True  # expert transitions never evicted by online data
 
 
@@ -88,6 +91,10 @@ class PretrainSection:
     # Learning rate annealed linearly from its warmed-up value at update ``warmup`` toward this, reached
     # after the last update (None: held). Behaviour cloning at a constant rate ends on a noisier arg-max.
     lr_end: float | None = None
+    # > 0 (with eval.valid_episodes): score the network on the selection seeds every this many updates and
+    # after the last, and report the best. One behaviour-cloning run's test success moves by several points
+    # between networks that its loss cannot tell apart.
+    select_every: int = 0
 
 
 @dataclass(frozen=True)
@@ -194,12 +201,24 @@ class TrainConfig:
         for i, ds in enumerate(self.datasets):
             if not ds.path:
                 raise ConfigError(f"datasets[{i}].path: required")
+            if ds.split not in ("train", "all"):
+                raise ConfigError(f"datasets[{i}].split: must be train or all, got {ds.split!r}")
         ev = self.eval
+        pre = self.pretrain
+        if pre.select_every < 0:
+            raise ConfigError("pretrain.select_every: must be >= 0")
+        if pre.select_every > 0 and (ev.valid_episodes <= 0 or pre.updates <= 0):
+            raise ConfigError(
+                "pretrain.select_every: needs eval.valid_episodes > 0 (the selection seeds) and "
+                "pretrain.updates > 0"
+            )
         if ev.valid_episodes > 0:
-            if ev.every <= 0 or self.online.episodes <= 0:
+            online_scored = ev.every > 0 and self.online.episodes > 0
+            if not online_scored and pre.select_every <= 0:
                 raise ConfigError(
                     "eval.valid_episodes: needs eval.every > 0 and online.episodes > 0 (networks are "
-                    "scored after pretraining and every eval.every online episodes)"
+                    "scored after pretraining and every eval.every online episodes), or "
+                    "pretrain.select_every > 0 (scored every so many pretraining updates)"
                 )
             test_stop = ev.seed_start + max(ev.episodes, ev.final_episodes)
             valid_stop = ev.valid_seed_start + ev.valid_episodes

@@ -121,7 +121,7 @@ class Trainer:
         cfg = self.cfg
         loaded = [load_dataset_episodes(resolve_dataset(s)) for s in sources]
         permanent_needed = sum(
-            sum(b - a for a, b in selected_episodes(data, "train", ds.max_episodes))
+            sum(b - a for a, b in selected_episodes(data, ds.split, ds.max_episodes))
             * (1 + cfg.augment.copies)
             for ds, data in zip(cfg.datasets, loaded, strict=True)
             if ds.permanent
@@ -141,6 +141,7 @@ class Trainer:
                 cfg.task,
                 permanent=ds.permanent,
                 max_episodes=ds.max_episodes,
+                split=ds.split,
                 copies=self._copies if cfg.augment.copies > 0 else None,
             )
             r["sources"][0]["source"] = ds.path
@@ -342,8 +343,12 @@ class Trainer:
                         "wall_s": self._elapsed(),
                     }
                 )
+            done = self.state.pretrain_updates
+            select = cfg.pretrain.select_every
+            if select > 0 and (done % select == 0 or done == total):
+                self._log_eval_point(test=False)  # before any checkpoint here, so a resume keeps its score
             every = cfg.pretrain.checkpoint_every
-            if every > 0 and self.state.pretrain_updates % every == 0 and self.state.pretrain_updates < total:
+            if every > 0 and done % every == 0 and done < total:
                 self._checkpoint()  # the one at the end follows in train()
         bar.close()
         set_lr(self.opt, online_lr(cfg, self.state.episode))
@@ -502,7 +507,7 @@ class Trainer:
     def _score_for_selection(self, row: dict) -> None:
         """Score the network on the selection seeds; keep a copy if the best so far (ties: the later)."""
         ev, s = self.cfg.eval, self.state
-        if ev.valid_episodes <= 0:
+        if ev.valid_episodes <= 0 or self._scored_updates == s.updates:
             return
         net = self.net
         score = self.evaluate(net, ev.valid_episodes, seed_start=ev.valid_seed_start)["pc_success"] / 100.0

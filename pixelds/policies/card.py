@@ -137,7 +137,10 @@ def render_card(f: CardFacts, train_config: dict[str, Any], curve: str | None) -
         else:
             where = f"`{d['path']}` (a Hub dataset id, or a folder that is not on the publishing machine)"
         size = f", {d['episodes']} episodes" if d.get("episodes") else ""
-        used = f" (at most {d['max_episodes']} train-split episodes used)" if d.get("max_episodes") else ""
+        split = "" if d.get("split") == "all" else " train-split"
+        used = f" (at most {d['max_episodes']}{split} episodes used)" if d.get("max_episodes") else ""
+        if not used and d.get("split") == "all":
+            used = " (all episodes used, valid split included)"
         lines.append(f"- demonstrations: {where}{size}{used}")
     if not f.datasets:
         lines.append("- no demonstrations: learned online from scratch")
@@ -188,7 +191,8 @@ def dataset_facts(train_config: dict[str, Any]) -> list[dict]:
     for d in train_config.get("datasets") or []:
         path = str(d.get("path", ""))
         entry: dict[str, Any] = {"path": path, "repo_id": None, "hub": False, "digest": None,
-                                 "episodes": None, "max_episodes": d.get("max_episodes")}  # fmt: skip
+                                 "episodes": None, "max_episodes": d.get("max_episodes"),
+                                 "split": d.get("split", "train")}  # fmt: skip
         meta_file = Path(path) / "meta" / "pixelds.json"
         if meta_file.is_file():
             meta = json.loads(meta_file.read_text())
