@@ -12,7 +12,8 @@ import yaml
 from pixelds.cli.main import main
 from pixelds.learning.plotting import curve, default_metric, group_runs, legend_labels, load_run
 
-COLUMNS = ["phase", "episode", "env_steps", "updates", "train_success", "loss", "eval_success", "wall_s"]
+COLUMNS = ["phase", "episode", "env_steps", "updates", "train_success", "loss", "eval_success"]
+COLUMNS += ["valid_success", "wall_s"]
 
 
 def _run(root, name, seed, rows, successes):
@@ -54,6 +55,19 @@ def test_pure_imitation_runs_plot_their_loss_and_eval_refuses_them(tmp_path, cap
     err = capsys.readouterr().err.strip()
     assert "nothing to draw for --metric eval" in err and "--metric loss" in err and "\n" not in err
     assert not (tmp_path / "e.png").exists()
+    assert curve(groups["imitation-x"], "select") is None  # no selection seeds scored
+
+
+def test_selection_scores_plot_against_updates(tmp_path):
+    rows = [{"phase": "pretrain", "episode": 0, "updates": u, "loss": 1.0} for u in (10, 20, 30)]
+    scores = ((10, 0.5), (30, 0.9))
+    rows += [{"phase": "eval", "episode": 0, "updates": u, "valid_success": v} for u, v in scores]
+    groups = group_runs([load_run(_run(tmp_path / "s/seed-0", "sel", 0, rows, [1]))])
+    xs, ys = curve(groups["sel"], "select")
+    assert xs.tolist() == [10, 30] and ys.tolist() == [[0.5, 0.9]]
+    png = tmp_path / "s.png"
+    assert main(["plot", str(tmp_path / "s"), "--metric", "select", "--out", str(png)]) == 0
+    assert png.stat().st_size > 5000
 
 
 def test_online_runs_keep_the_held_out_curve(tmp_path):

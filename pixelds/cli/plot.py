@@ -14,9 +14,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "runs", nargs="+", metavar="RUN_DIR", help="run folders, or folders holding them (a sweep)"
     )
     p.add_argument("--out", default="curves.png", help="PNG to write; the table goes next to it as .md")
-    p.add_argument("--metric", choices=["eval", "train", "loss"], default=None,
-                   help="held-out evaluations (the default), training success in a moving window, or the "
-                        "training loss against updates (default for runs with no online phase)")  # fmt: skip
+    p.add_argument("--metric", choices=["eval", "train", "loss", "select"], default=None,
+                   help="held-out evaluations (the default), training success in a moving window, the "
+                        "training loss against updates (default for runs with no online phase), or the "
+                        "success on the selection seeds against updates")  # fmt: skip
     p.add_argument("--window", type=int, default=100, help="moving window for --metric train (default: 100)")
     p.add_argument("--title", default="")
 

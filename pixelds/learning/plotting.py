@@ -4,7 +4,8 @@ Runs are grouped by their config ``name`` (a sweep names them ``recipe-variant``
 arm average together. Curves show success against episodes: the training success in a moving window,
 or the held-out evaluations (``--metric eval``), as the mean over seeds with a band of one standard
 error; the expert's held-out level is a dashed line. Runs without an online phase (pure imitation) have
-no such curve; ``--metric loss`` draws their training loss against updates instead. The table gives each
+no such curve; ``--metric loss`` draws their training loss against updates instead, and ``--metric
+select`` the success on the selection seeds (``eval.valid_episodes``) against updates. The table gives each
 arm's final held-out success with a 95% Wilson interval over all its evaluation episodes.
 """
 
@@ -33,6 +34,7 @@ class RunResult:
     final: dict | None = None  # eval_info.json
     loss_updates: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     loss: np.ndarray = field(default_factory=lambda: np.zeros(0))  # training loss logged at those updates
+    select_points: list[tuple[int, float]] = field(default_factory=list)  # (updates, selection-seed success)
 
 
 def find_runs(paths: list[str | Path]) -> list[Path]:
@@ -56,14 +58,16 @@ def load_run(root: Path) -> RunResult:
     evals = [(int(r["episode"]), float(r["eval_success"])) for r in rows if r.get("eval_success")]
     final = json.loads((root / "eval_info.json").read_text()) if (root / "eval_info.json").is_file() else None
     logged = [r for r in rows if r.get("loss")]
+    scored = [r for r in rows if r.get("valid_success")]
     return RunResult(
         root, cfg.get("name", root.name), int(cfg.get("seed", 0)), eps, succ, evals, None, final,
         loss_updates=np.array([int(r["updates"]) for r in logged], dtype=np.int64),
         loss=np.array([float(r["loss"]) for r in logged]),
+        select_points=[(int(r["updates"]), float(r["valid_success"])) for r in scored],
     )  # fmt: skip
 
 
-METRICS = ("eval", "train", "loss")
+METRICS = ("eval", "train", "loss", "select")
 
 
 def curve(runs: list[RunResult], metric: str, window: int = 100) -> tuple[np.ndarray, np.ndarray] | None:
@@ -71,13 +75,15 @@ def curve(runs: list[RunResult], metric: str, window: int = 100) -> tuple[np.nda
 
     eval: held-out success at each evaluation point; train: training success in a moving window over
     online episodes, up to the shortest seed; loss: training loss against updates, each seed
-    interpolated onto the first seed's logged updates, up to the shortest seed.
+    interpolated onto the first seed's logged updates, up to the shortest seed; select: selection-seed
+    success at each scored network's updates.
     """
-    if metric == "eval":
-        xs = sorted({e for r in runs for e, _ in r.eval_points})
+    if metric in ("eval", "select"):
+        points = [r.eval_points if metric == "eval" else r.select_points for r in runs]
+        xs = sorted({x for p in points for x, _ in p})
         if not xs:
             return None
-        ys = [[dict(r.eval_points).get(x, np.nan) for x in xs] for r in runs]
+        ys = [[dict(p).get(x, np.nan) for x in xs] for p in points]
         return np.array(xs), np.array(ys, dtype=float)
     if metric == "train":
         horizon = min(int(r.episodes.max(initial=0)) for r in runs)
@@ -212,7 +218,7 @@ def plot_curves(
             xs,
             mean,
             label=f"{labels[name]} ({len(runs)} seed{'s' if len(runs) > 1 else ''})",
-            marker="o" if metric == "eval" else None,
+            marker="o" if metric in ("eval", "select") else None,
             ms=3,
         )[0]
         ax.fill_between(xs, mean - se, mean + se, color=line.get_color(), alpha=0.2, lw=0)
@@ -226,6 +232,10 @@ def plot_curves(
         ax.set_xlabel("updates")
         ax.set_ylabel("training loss")
         ax.set_yscale("log")
+    elif metric == "select":
+        ax.set_xlabel("updates")
+        ax.set_ylabel("success on the selection seeds")
+        ax.set_ylim(-0.02, 1.02)
     else:
         if expert_levels:
             ax.axhline(float(np.mean(expert_levels)), color="k", ls="--", lw=1, label="expert")
