@@ -22,6 +22,6 @@ variants:
   - {name: demos_10, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 10}]"]}
   - {name: demos_25, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 25}]"]}
   - {name: demos_50, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true}]"]}
-  # Candidate for the every-seed goal: all 50 episodes (valid split included) and the best of the networks after
-  # every 250 updates on 50 selection seeds, which the test seeds never see.
+  # Tried for the every-seed goal: all 50 episodes (valid split included) and the best of the networks after every
+  # 250 updates on 50 selection seeds; neither lifted the low seeds (results/ablation/house_building_4_select.md).
   - {name: demos_50_select, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, split: all}]", pretrain.select_every=250, eval.valid_episodes=50]}
