@@ -92,8 +92,8 @@ class PretrainSection:
     # after the last update (None: held). Behaviour cloning at a constant rate ends on a noisier arg-max.
     lr_end: float | None = None
     # > 0 (with eval.valid_episodes): score the network on the selection seeds every this many updates and
-    # after the last, and report the best. One behaviour-cloning run's test success moves by several points
-    # between networks that its loss cannot tell apart.
+    # after the last, and report the best. It pays only where networks differ by more than the selection
+    # seeds' noise: converged house_building_4 behaviour cloning does not (results/ablation).
     select_every: int = 0
 
 
