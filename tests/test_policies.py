@@ -286,3 +286,20 @@ def test_foreign_and_unreachable_repos_are_one_line_errors(hub, tmp_path, capsys
     hub.fail["hf_hub_download"] = LocalEntryNotFoundError("offline")
     with pytest.raises(PixeldsError, match="not in the Hugging Face cache and the Hub cannot be reached"):
         pixelds.load_policy("bob/act-policy")
+
+
+def test_card_says_which_demonstration_episodes_were_used():
+    from pixelds.policies.card import CardFacts, dataset_facts, render_card
+
+    def line(dataset: dict) -> str:
+        facts = CardFacts(repo_id=TARGET, task="block_stacking", arch="unet", num_parameters=1, algo="bc",
+                          success=90.0, episodes=10, seed_start=1_000_000_000, expert_success=None,
+                          selection=None, datasets=dataset_facts({"datasets": [dataset]}), online_episodes=0,
+                          updates=1, wall_s=None, recipe_name="r", license="mit")  # fmt: skip
+        text = render_card(facts, {"datasets": [dataset]}, None)
+        return next(t for t in text.splitlines() if t.startswith("- demonstrations:"))
+
+    assert line({"path": "x", "max_episodes": 5}).endswith("(at most 5 train-split episodes used)")
+    assert line({"path": "x", "max_episodes": 5, "split": "all"}).endswith("(at most 5 episodes used)")
+    assert line({"path": "x", "split": "all"}).endswith("(all episodes used, valid split included)")
+    assert line({"path": "x"}).endswith("machine)")  # the train split: nothing to add

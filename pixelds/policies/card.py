@@ -39,7 +39,7 @@ class CardFacts:
     seed_start: int
     expert_success: float | None
     selection: dict | None
-    datasets: list[dict]  # {"path", "repo_id", "hub", "digest", "episodes", "max_episodes"}
+    datasets: list[dict]  # {"path", "repo_id", "hub", "digest", "episodes", "max_episodes", "split"}
     online_episodes: int
     updates: int
     wall_s: float | None
@@ -137,10 +137,11 @@ def render_card(f: CardFacts, train_config: dict[str, Any], curve: str | None) -
         else:
             where = f"`{d['path']}` (a Hub dataset id, or a folder that is not on the publishing machine)"
         size = f", {d['episodes']} episodes" if d.get("episodes") else ""
-        split = "" if d.get("split") == "all" else " train-split"
-        used = f" (at most {d['max_episodes']}{split} episodes used)" if d.get("max_episodes") else ""
-        if not used and d.get("split") == "all":
-            used = " (all episodes used, valid split included)"
+        every = d.get("split") == "all"
+        if d.get("max_episodes"):
+            used = f" (at most {d['max_episodes']}{'' if every else ' train-split'} episodes used)"
+        else:
+            used = " (all episodes used, valid split included)" if every else ""
         lines.append(f"- demonstrations: {where}{size}{used}")
     if not f.datasets:
         lines.append("- no demonstrations: learned online from scratch")
