@@ -103,6 +103,26 @@ def test_per_batch_online_moves_only_the_online_updates(dataset, tmp_path, monke
     assert online_updates > 0 and len(calls) == online_updates
 
 
+def test_relayout_moves_objects_in_every_update_and_rejects_a_bad_probability(dataset, tmp_path, monkeypatch):
+    from pixelds.learning import trainer as trainer_module
+    from pixelds.typed_config import ConfigError
+
+    moved = []
+    real = trainer_module.relayout_batch
+
+    def counting(batch, *args, **kwargs):
+        out, count = real(batch, *args, **kwargs)
+        moved.append(int(count.sum()))
+        return out, count
+
+    monkeypatch.setattr(trainer_module, "relayout_batch", counting)
+    cfg = _cfg(dataset, **{"pretrain.updates": 6, "eval.final_episodes": 1, "augment.relayout": 1.0})
+    train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
+    assert len(moved) == 6 and sum(moved) > 0  # three loose cubes: most states have one free
+    with pytest.raises(ConfigError, match="augment.relayout"):
+        from_dict(TrainConfig, _cfg(dataset, **{"augment.relayout": 1.5}))
+
+
 def _kill_when(cmd: list[str], run: Path, ready, what: str) -> str:
     """Start ``cmd``, SIGKILL it once ``ready(LATEST checkpoint name)``; the checkpoint it died after."""
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

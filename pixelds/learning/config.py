@@ -69,6 +69,10 @@ class AugmentSection:
     # The same, in online updates only: pretraining sees the stored copies as they are (as in the runs
     # that validated house_building_4's behaviour cloning), the learner's own transitions get moved.
     per_batch_online: bool = False
+    # Probability that a sampled transition has its free objects (in no relation, away from the actions)
+    # moved elsewhere on the table, before any transform (pixelds/learning/relayout.py): new layouts
+    # with the same tau* and expert label. 0: off.
+    relayout: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -186,6 +190,8 @@ class TrainConfig:
             raise ConfigError("pretrain.warmup: must be >= 0 (0: no warm-up)")
         if self.augment.copies < 0 or self.augment.max_shift < 0:
             raise ConfigError("augment: copies and max_shift must be >= 0")
+        if not 0.0 <= self.augment.relayout <= 1.0:
+            raise ConfigError("augment.relayout: must be a probability in [0, 1] (0: off)")
         if self.pretrain.lr_end is not None and self.pretrain.lr_end < 0:
             raise ConfigError("pretrain.lr_end: must be >= 0 (or null to hold the pretraining rate)")
         if self.pretrain.lr_end is not None and 0 < self.pretrain.updates <= self.pretrain.warmup:

@@ -36,6 +36,7 @@ from pixelds.learning.network_source import resolve_network
 from pixelds.learning.networks import build_network, load_weights, save_network
 from pixelds.learning.policy import select_actions
 from pixelds.learning.prefill import load_dataset_episodes, prefill, resolve_dataset, selected_episodes
+from pixelds.learning.relayout import relayout_batch
 from pixelds.learning.run_dir import RunDir
 from pixelds.learning.schedules import linear_schedule, online_lr, pretrain_lr, set_lr
 
@@ -162,6 +163,9 @@ class Trainer:
         frac = cfg.expert_fraction if cfg.expert_fraction is not None else algo.expert_fraction
         batch = buf.sample(batch_size_for(algo, self.cfg), expert_fraction=frac)
         aug = self.cfg.augment
+        if aug.relayout > 0:
+            res = self.env_cfg.workspace_size / self.env_cfg.pixels
+            batch, _ = relayout_batch(batch, res, self.env_cfg.num_rotations, self._augment_rng, aug.relayout)
         if aug.per_batch or (online and aug.per_batch_online):
             batch, _ = augment_batch(batch, self.env_cfg.action_space, self._augment_rng, aug.max_shift)
         tb = TensorBatch.from_numpy(batch, self.device)
