@@ -1,0 +1,69 @@
+"""What ``augment.relayout`` does to a dataset's states: a figure of a few states and their re-laid-out
+versions (the expert's action marked), and how many objects are free per tau*.
+
+    .venv/bin/python scripts/show_relayout.py outputs/datasets/finetune_house_building_4 --out relayout.png
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from pixelds.learning.prefill import load_dataset_episodes  # noqa: E402
+from pixelds.learning.relayout import relayout  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("dataset", type=Path)
+    ap.add_argument("--out", type=Path, required=True, help="PNG to write")
+    ap.add_argument("--states", type=int, nargs="+", default=[0, 2, 4], help="steps to draw per episode")
+    ap.add_argument("--episodes", type=int, default=2, help="episodes to draw")
+    ap.add_argument("--layouts", type=int, default=3, help="re-laid-out versions per state")
+    args = ap.parse_args()
+
+    data = load_dataset_episodes(args.dataset)
+    env = data.meta.get("env_config", {})
+    res = env.get("workspace_size", 0.3) / env.get("pixels", 90)
+    rotations = env.get("num_rotations", 8)
+    rng = np.random.default_rng(0)
+
+    free = defaultdict(list)  # tau* -> objects moved per state
+    for start, stop in data.episodes():
+        for f in range(start, stop):
+            if data.expert_action[f].min() < 0:
+                continue
+            _, _, moves = relayout(data.depth[f], None, [data.expert_action[f]], res, rotations, rng)
+            free[int(data.tau[f])].append(len(moves))
+    print("tau*  states  with a free object  objects moved (mean)")
+    for tau in sorted(free, reverse=True):
+        n = np.array(free[tau])
+        print(f"{tau:4d}  {len(n):6d}  {(n > 0).mean():17.0%}  {n.mean():.2f}")
+
+    frames = [data.episodes()[e][0] + s for e in range(args.episodes) for s in args.states]
+    cols = 1 + args.layouts
+    fig, axes = plt.subplots(len(frames), cols, figsize=(2.2 * cols, 2.2 * len(frames)))
+    for row, f in zip(np.atleast_2d(axes), frames, strict=True):
+        a = data.expert_action[f]
+        shown = [data.depth[f]] + [
+            relayout(data.depth[f], None, [a], res, rotations, rng)[0] for _ in range(args.layouts)
+        ]
+        for i, (ax, img) in enumerate(zip(row, shown, strict=True)):
+            ax.imshow(img, cmap="viridis", vmin=0, vmax=0.12)
+            ax.plot(a[1], a[0], "r+", ms=10, mew=2)
+            ax.set_xticks([]), ax.set_yticks([])
+            ax.set_title(f"tau* {data.tau[f]}" + (" (stored)" if i == 0 else ""), fontsize=8)
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=90)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
