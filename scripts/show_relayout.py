@@ -1,5 +1,6 @@
-"""What ``augment.relayout`` does to a dataset's states: a figure of a few states and their re-laid-out
-versions (the expert's action marked), and how many objects are free per tau*.
+"""What ``augment.relayout`` does to a dataset's pick states: a figure of a few states and their
+re-laid-out versions (the expert's pick marked), and how many objects are free per tau* (with the next
+state, as training moves them).
 
     .venv/bin/python scripts/show_relayout.py outputs/datasets/finetune_house_building_4 --out relayout.png
 """
@@ -24,7 +25,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dataset", type=Path)
     ap.add_argument("--out", type=Path, required=True, help="PNG to write")
-    ap.add_argument("--states", type=int, nargs="+", default=[0, 2, 4], help="steps to draw per episode")
+    ap.add_argument("--states", type=int, nargs="+", default=[0, 2, 4], help="pick steps to draw per episode")
     ap.add_argument("--episodes", type=int, default=2, help="episodes to draw")
     ap.add_argument("--layouts", type=int, default=3, help="re-laid-out versions per state")
     args = ap.parse_args()
@@ -37,15 +38,16 @@ def main() -> None:
 
     free = defaultdict(list)  # tau* -> objects moved per state
     for start, stop in data.episodes():
-        for f in range(start, stop):
-            if data.expert_action[f].min() < 0:
+        for f in range(start, stop - 1):  # the last frame is the goal state, with no action
+            if data.holding[f]:
                 continue
-            _, _, moves = relayout(data.depth[f], None, [data.expert_action[f]], res, rotations, rng)
+            acts = [data.action[f], data.expert_action[f]]
+            _, _, moves = relayout(data.depth[f], data.depth[f + 1], acts, res, rotations, rng)
             free[int(data.tau[f])].append(len(moves))
-    print("tau*  states  with a free object  objects moved (mean)")
+    print("tau*  pick states  with a free object  objects moved (mean)")
     for tau in sorted(free, reverse=True):
         n = np.array(free[tau])
-        print(f"{tau:4d}  {len(n):6d}  {(n > 0).mean():17.0%}  {n.mean():.2f}")
+        print(f"{tau:4d}  {len(n):11d}  {(n > 0).mean():17.0%}  {n.mean():.2f}")
 
     frames = [data.episodes()[e][0] + s for e in range(args.episodes) for s in args.states]
     cols = 1 + args.layouts

@@ -1,5 +1,6 @@
 """Re-layout: the objects it moves take part in nothing, so the moved scene, rebuilt in the simulator,
-has the same tau* and the expert's action is still a step of an optimal plan."""
+has the same tau*, the stored pick still makes one step of progress, and the next state is what the
+simulator shows after it."""
 
 from __future__ import annotations
 
@@ -11,11 +12,16 @@ import pytest
 from scipy import ndimage
 
 import pixelds
+from pixelds.expert.abstraction import BLOCK, PAIR_SPACING, PAIR_TOLERANCE
 from pixelds.learning.augment import MIN_HEIGHT
-from pixelds.learning.relayout import CUBE_GAP, Move, relayout
+from pixelds.learning.relayout import Move, relayout, relayout_batch
 
 R = 8
 RES = 0.3 / 90  # metres per pixel of the default workspace
+# What the moves must respect, from the task's own definitions rather than the module's constants:
+PAIR_GAP = PAIR_SPACING + PAIR_TOLERANCE - BLOCK  # two cubes' footprints this close can be a pair
+SPAWN_GAP = 0.02  # the scene generator's least distance between footprints
+CROP_CORNER = 12 * math.sqrt(2) * RES  # the 24-pixel in-hand crop's corner, from the pick pixel
 
 
 def _rebuild(env, moves: list[Move]) -> None:
@@ -42,71 +48,132 @@ def _rebuild(env, moves: list[Move]) -> None:
     env._observe()
 
 
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    a, b = a > MIN_HEIGHT, b > MIN_HEIGHT
+    return (a & b).sum() / (a | b).sum()
+
+
 @pytest.mark.parametrize("task", ["house_building_4", "house_building_1"])
-def test_moved_scenes_keep_tau_and_the_expert_action_in_the_simulator(task):
+def test_moved_pick_states_keep_tau_the_pick_and_the_next_state_in_the_simulator(task):
     rng = np.random.default_rng(0)
     live, replay = pixelds.make(task), pixelds.make(task)
     moved_states = 0
-    for seed in (0, 1):
+    for seed in (0, 1, 2):
         obs, info = live.reset(seed=seed)
         taken: list[np.ndarray] = []
         done = False
         while not done:
             action = info["expert_action"]
-            depth, _, moves = relayout(obs["depth"], None, [action], RES, R, rng)
-            if moves:
-                moved_states += 1
-                replay.reset(seed=seed)
-                for a in taken:
-                    replay.step(a)
-                _rebuild(replay, moves)
-                # The rendered moved scene is the re-laid-out heightmap, up to nearest-neighbour edges.
-                seen, made = replay._heightmap > MIN_HEIGHT, depth > MIN_HEIGHT
-                assert (seen & made).sum() / (seen | made).sum() > 0.85
-                assert replay.planner.tau(replay.abstract_state()) == info["tau_star"]
-                *_, after = replay.step(action)
-                assert after["tau_star"] == info["tau_star"] - 1, "the expert action is still optimal"
+            after, _, term, trunc, info_after = live.step(action)
+            if not obs["holding"]:
+                depth, next_depth, moves = relayout(obs["depth"], after["depth"], [action], RES, R, rng)
+                if moves:
+                    moved_states += 1
+                    replay.reset(seed=seed)
+                    for a in taken:
+                        replay.step(a)
+                    _rebuild(replay, moves)
+                    # The rendered moved scene is the re-laid-out heightmap, up to nearest-neighbour edges.
+                    assert _iou(replay._heightmap, depth) > 0.85
+                    assert replay.planner.tau(replay.abstract_state()) == info["tau_star"]
+                    seen, *_, replay_after = replay.step(action)
+                    assert replay_after["tau_star"] == info_after["tau_star"] == info["tau_star"] - 1
+                    assert _iou(seen["depth"], next_depth) > 0.85
+                    # Nothing moved into or out of the crop the pick takes: the same in-hand image.
+                    np.testing.assert_array_equal(seen["in_hand"], after["in_hand"])
             taken.append(action)
-            obs, _, term, trunc, info = live.step(action)
-            done = term or trunc
-    assert moved_states >= 5
+            obs, info, done = after, info_after, term or trunc
+    assert moved_states >= 4  # of 6 (house_building_1) or 15 pick states
 
 
 def _cube(depth: np.ndarray, row: int, col: int, height: float = 0.03) -> None:
     depth[row - 4 : row + 5, col - 4 : col + 5] = height
 
 
-def test_a_pair_a_stack_and_the_picked_cube_stay_put_and_free_cubes_keep_the_spawn_gap():
+def _min_gaps(depth: np.ndarray) -> list[float]:
+    """Per part, the least distance in metres from its footprint to any other footprint."""
+    labels, count = ndimage.label(depth > MIN_HEIGHT, structure=np.ones((3, 3)))
+    masks = [labels == i + 1 for i in range(count)]
+    out = []
+    for m in masks:
+        others = np.logical_or.reduce([o for o in masks if o is not m])
+        out.append((ndimage.distance_transform_edt(~others)[m].min() - 1) * RES)
+    return out
+
+
+def test_a_pair_a_stack_and_the_picked_cube_stay_put_and_free_objects_keep_their_gaps():
     depth = np.zeros((90, 90), np.float32)
     _cube(depth, 20, 20)
     _cube(depth, 20, 38)  # a pair: centres 6 cm apart
     _cube(depth, 70, 20, 0.06)  # a stack of two
     _cube(depth, 70, 70)  # to be picked
-    _cube(depth, 20, 72)  # free
+    _cube(depth, 20, 72)  # a free cube
+    depth[40:49, 60:86] = 0.03  # a free brick, 3 x 8.7 cm
     pick = np.array([70, 70, 0])
-    fixed = np.zeros_like(depth, dtype=bool)
-    fixed[10:30, 10:48] = fixed[60:80, 10:30] = fixed[60:80, 60:80] = True
+    fixed = depth > MIN_HEIGHT
+    fixed[:, 50:] = False  # the pair and the stack
+    fixed[66:75, 66:75] = True  # the picked cube
     next_depth = depth.copy()
-    next_depth[66:75, 66:75] = 0.0  # picked up
+    next_depth[66:75, 66:75] = 0.0
+    not_pick = np.ones_like(fixed)
+    not_pick[70, 70] = False
+    from_pick = (ndimage.distance_transform_edt(not_pick) - 1) * RES
 
     moved = 0
-    for seed in range(20):
+    for seed in range(100):
         d, n, moves = relayout(depth, next_depth, [pick], RES, R, np.random.default_rng(seed))
         np.testing.assert_array_equal(d[fixed], depth[fixed])
-        assert len(moves) <= 1
         moved += len(moves)
         # The next state moves with the state; the picked cube is the only difference between them.
-        np.testing.assert_array_equal(n, np.where(fixed & (next_depth == 0), 0.0, d))
+        expected_next = d.copy()
+        expected_next[66:75, 66:75] = 0.0
+        np.testing.assert_array_equal(n, expected_next)
         labels, count = ndimage.label(d > MIN_HEIGHT, structure=np.ones((3, 3)))
-        assert count == 5
-        gap_px = CUBE_GAP / RES + 1
+        assert count == 6
         masks = [labels == i + 1 for i in range(count)]
-        for m in masks:
-            others = np.logical_or.reduce([o for o in masks if o is not m])
-            dist = ndimage.distance_transform_edt(~others)[m].min()
-            # The pair's cubes stand 9 pixels apart; every other footprint keeps the spawn gap.
-            assert dist >= gap_px or m[20, 20] or m[20, 38]
-    assert moved >= 15  # a free cube that stays put is the exception
+        cube = next(m for m in masks if m.sum() < 100 and not (m & fixed).any())
+        brick = next(m for m in masks if m.sum() > 150)
+        cubes_fixed = np.logical_or.reduce([m for m in masks if (m & fixed).any()])
+        gap = ndimage.distance_transform_edt(~cubes_fixed)
+        assert (gap[cube].min() - 1) * RES > PAIR_GAP  # no new pair
+        assert (
+            ndimage.distance_transform_edt(~(d > MIN_HEIGHT) | brick)[brick].min() - 1
+        ) * RES >= SPAWN_GAP - 1e-9
+        assert from_pick[cube | brick].min() > CROP_CORNER  # clear of the pick's fingers and crop
+    assert moved >= 140  # a free object that stays put is the exception
+
+
+def test_moved_objects_keep_the_action_gap_from_every_action_pixel():
+    depth = np.zeros((90, 90), np.float32)
+    depth[8:17, 8:34] = 0.03  # a brick
+    points = [np.array([45, 45, 0]), np.array([[20, 70, 3], [-1, -1, -1]])]
+    near = np.ones((90, 90), dtype=bool)
+    near[45, 45] = near[20, 70] = False
+    from_points = (ndimage.distance_transform_edt(near) - 1) * RES
+    for seed in range(30):
+        d, _, moves = relayout(depth, None, points, RES, R, np.random.default_rng(seed))
+        assert len(moves) == 1 and from_points[d > MIN_HEIGHT].min() > CROP_CORNER
+
+
+def test_touching_cubes_keep_the_cube_gap_and_edge_or_tiny_parts_stay():
+    depth = np.zeros((90, 90), np.float32)
+    _cube(depth, 45, 20)
+    depth[41:50, 25:37] = 0.029  # a triangle's footprint touching the cube: one part, not a long roof
+    _cube(depth, 20, 70)
+    depth[0:6, 40:49] = 0.03  # a cube partly out of view
+    depth[80, 80] = 0.03  # a one-pixel speck
+    stay = np.zeros_like(depth, dtype=bool)
+    stay[0:6, 40:49] = stay[80, 80] = True
+    far_action = [np.array([85, 10, 0])]
+    for seed in range(20):
+        d, _, moves = relayout(depth, None, far_action, RES, R, np.random.default_rng(seed))
+        np.testing.assert_array_equal(d[stay], depth[stay])
+        assert len(moves) <= 2
+        parts, _ = ndimage.label(d > MIN_HEIGHT, structure=np.ones((3, 3)))
+        big = [parts == i for i in np.unique(parts[parts > 0]) if 60 < (parts == i).sum() < 300]
+        assert len(big) == 2  # the touching pair moved as one, never split
+        a, b = big
+        assert (ndimage.distance_transform_edt(~a)[b].min() - 1) * RES > PAIR_GAP
 
 
 def test_an_object_the_transition_changes_is_not_moved():
@@ -121,3 +188,41 @@ def test_an_object_the_transition_changes_is_not_moved():
         assert moves == [] and np.array_equal(d, depth) and np.array_equal(n, next_depth)
     d, _, moves = relayout(depth, None, far_action, RES, R, np.random.default_rng(0))
     assert len(moves) == 1 and not np.array_equal(d, depth)  # without the next state it is free
+
+
+def test_batches_move_pick_transitions_only_and_leave_a_terminal_next_state():
+    from pixelds.learning.buffer import Batch
+
+    depth = np.zeros((90, 90), np.float32)
+    _cube(depth, 20, 20)
+    _cube(depth, 70, 70)
+    n = 6
+    batch = Batch(
+        depth=np.repeat(depth[None], n, axis=0),
+        in_hand=np.zeros((n, 24, 24), np.float32),
+        holding=np.array([False, False, True, True, False, False]),
+        action=np.tile([70, 70, 0], (n, 1)),
+        expert_action=np.tile([70, 70, 0], (n, 1)),
+        reward=np.zeros(n, np.float32),
+        done=np.array([False, True, False, True, False, True]),
+        tau=np.full(n, 3),
+        tau_next=np.full(n, 2),
+        next_depth=np.repeat(depth[None], n, axis=0),
+        next_in_hand=np.zeros((n, 24, 24), np.float32),
+        next_holding=np.ones(n, bool),
+        is_expert=np.ones(n, bool),
+        weight=np.ones(n, np.float32),
+        index=np.arange(n),
+    )
+    out, moved = relayout_batch(batch, RES, R, np.random.default_rng(0), prob=1.0)
+    assert list(moved > 0) == [True, True, False, False, True, True]
+    for i in range(n):
+        if batch.holding[i]:
+            np.testing.assert_array_equal(out.depth[i], depth)
+        elif batch.done[i]:
+            np.testing.assert_array_equal(out.next_depth[i], depth)  # never used: left as it was
+        else:
+            np.testing.assert_array_equal(out.next_depth[i], out.depth[i])
+        assert min(_min_gaps(out.depth[i])) > PAIR_GAP
+    _, none = relayout_batch(batch, RES, R, np.random.default_rng(0), prob=0.0)
+    assert not none.any()

@@ -107,18 +107,24 @@ def test_relayout_moves_objects_in_every_update_and_rejects_a_bad_probability(da
     from pixelds.learning import trainer as trainer_module
     from pixelds.typed_config import ConfigError
 
-    moved = []
-    real = trainer_module.relayout_batch
+    made, used = [], []
+    real_relayout, real_tensors = trainer_module.relayout_batch, trainer_module.TensorBatch.from_numpy
 
-    def counting(batch, *args, **kwargs):
-        out, count = real(batch, *args, **kwargs)
-        moved.append(int(count.sum()))
+    def relayout(batch, *args, **kwargs):
+        out, count = real_relayout(batch, *args, **kwargs)
+        made.append((out.depth, int(count.sum())))
         return out, count
 
-    monkeypatch.setattr(trainer_module, "relayout_batch", counting)
+    def tensors(batch, device):
+        used.append(batch.depth)
+        return real_tensors(batch, device)
+
+    monkeypatch.setattr(trainer_module, "relayout_batch", relayout)
+    monkeypatch.setattr(trainer_module.TensorBatch, "from_numpy", staticmethod(tensors))
     cfg = _cfg(dataset, **{"pretrain.updates": 6, "eval.final_episodes": 1, "augment.relayout": 1.0})
     train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
-    assert len(moved) == 6 and sum(moved) > 0  # three loose cubes: most states have one free
+    assert len(made) == 6 and sum(n for _, n in made) > 0  # three loose cubes: most pick states have one free
+    assert all(u is m for u, (m, _) in zip(used, made, strict=True))  # the loss sees the moved batch
     with pytest.raises(ConfigError, match="augment.relayout"):
         from_dict(TrainConfig, _cfg(dataset, **{"augment.relayout": 1.5}))
 

@@ -69,9 +69,9 @@ class AugmentSection:
     # The same, in online updates only: pretraining sees the stored copies as they are (as in the runs
     # that validated house_building_4's behaviour cloning), the learner's own transitions get moved.
     per_batch_online: bool = False
-    # Probability that a sampled transition has its free objects (in no relation, away from the actions)
-    # moved elsewhere on the table, before any transform (pixelds/learning/relayout.py): new layouts
-    # with the same tau* and expert label. 0: off.
+    # Probability that a sampled pick transition has its free objects (in no relation, away from the
+    # actions) moved elsewhere on the table, before any transform (pixelds/learning/relayout.py): new
+    # layouts with the same tau* and a pick that still makes progress. 0: off.
     relayout: float = 0.0
 
 

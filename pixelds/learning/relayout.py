@@ -1,18 +1,23 @@
-"""Label-keeping re-layout: objects that take no part in a transition moved elsewhere on the table.
+"""Label-keeping re-layout: objects that take no part in a pick moved elsewhere on the table.
 
 Behaviour cloning from a few dozen episodes fits the training scenes and not new ones; on
 house_building_4 the decision that fails is whether two cubes already stand as a pair, somewhere among
 objects whose layout the network has memorised. Moving the objects that no relation and no action
-involves gives new scenes with the same abstract state: the same tau*, and an expert action that is
-still optimal.
+involves gives new scenes with the same abstract state: the same tau*, and the stored action still
+one step of an optimal plan (though not always the one the expert would pick in the new layout).
 
-An object is *free* when its component of object pixels is one object lying on the table (no pixel
-above ``FREE_HEIGHT``), its footprint keeps the scene generator's distances from every other footprint
-(2 cm, and ``CUBE_GAP`` between cube-sized objects or from a stack, farther than any pair of cubes that
-stand side by side) and keeps ``CUBE_GAP`` from every action pixel (so it is neither picked, nor placed
-on, nor the cube a place stands beside). A free object is rotated by ``k * pi / R`` about its centre
-and moved to a random spot where the same rules hold, in the state and the next state alike: the
-transition does not touch it, so it is the same pixels in both.
+An object is *free* when its part (connected object pixels) is one object lying on the table (no
+pixel above ``LOOSE_HEIGHT``), in full view, at least ``GAP`` from every other footprint and
+``CUBE_GAP`` between cube-sized ones or from a stack (farther than any two cubes that stand as a pair;
+stricter than the scene generator, which keeps cube centres 8.5 cm apart), and ``ACTION_GAP`` from
+every action pixel (neither picked, nor under the fingers, nor inside the in-hand crop the pick
+takes). A free object is rotated by ``k * pi / R`` about its centroid and moved to a random spot where
+the same rules hold, in the state and the next state alike: the transition does not touch it, so it is
+the same pixels in both.
+
+Only pick transitions are re-laid out (:func:`relayout_batch`): a held state's in-hand image was
+cropped at an earlier pick whose place the transition does not record, so a neighbour it shows cannot
+be told from a free object.
 """
 
 from __future__ import annotations
@@ -29,12 +34,22 @@ from pixelds.learning.augment import MIN_HEIGHT
 if TYPE_CHECKING:
     from pixelds.learning.buffer import Batch
 
-FREE_HEIGHT = 0.035  # metres: one object lying on the table is 3 cm tall, anything stacked 6 cm or more
+LOOSE_HEIGHT = 0.035  # metres: one object lying on the table is 3 cm tall, anything stacked 6 cm or more
 GAP = 0.02  # metres between footprints, as the scene generator spawns them
-# Two cubes are a pair at centre distances up to 7.5 cm, footprints 4.5 cm apart; the generator keeps
-# spawned cubes 8.5 cm apart (footprints 5.5 cm), so no pair stands at the start.
+# Two cubes are a pair at centre distances up to 7.5 cm, footprints up to 4.5 cm apart.
 CUBE_GAP = 0.055
-CUBE_AREA = 1.6 * 0.03**2  # square metres: a footprint up to this is treated as a cube (strict rules)
+# From an action pixel: past the fingers of a pick, and past the corner of the default 24-pixel in-hand
+# crop (5.7 cm at 90 pixels over 30 cm; relayout_batch widens it for a larger crop).
+ACTION_GAP = 0.06
+CUBE = 0.03**2  # square metres, a cube's footprint
+# A loose part counts as one brick or roof (2 cm rules) only with that area and an elongated shape;
+# anything else, two touching cubes included, keeps the cube rules.
+LONG_AREA = (0.75 * 0.03 * 0.084, 1.3 * 0.03 * 0.09)
+LONG_LENGTH = 0.077  # metres along the part's long axis (a long roof 8.4 cm, a cube touching a triangle 7)
+MIN_PART = 0.5 * CUBE  # smaller parts (specks) are left where they are
+# Metres: the simulator settles untouched objects by far less between two states; a part whose pixels
+# change more than this (or that shifts by a pixel, changing edge pixels by its height) was touched.
+UNTOUCHED = 0.001
 _EIGHT = np.ones((3, 3), dtype=bool)
 
 
@@ -51,29 +66,49 @@ class Move:
 @dataclass(frozen=True)
 class _Part:
     mask: np.ndarray  # (H, W) bool
-    cube_like: bool  # small enough to be a cube, or a stack: keeps CUBE_GAP from cube-like parts
-    free: bool
+    cube_like: bool  # keeps CUBE_GAP from other cube-like parts
+    loose: bool  # one object lying on the table, large enough and in full view: may move
 
 
-def _parts(depth: np.ndarray, res: float) -> list[_Part]:
+def _long_object(mask: np.ndarray, res: float) -> bool:
+    """Whether a loose part has a brick's or a long roof's area and length (its extent along the
+    principal axis of its pixels)."""
+    area = mask.sum() * res * res
+    if not LONG_AREA[0] <= area <= LONG_AREA[1]:
+        return False
+    pts = np.argwhere(mask).astype(np.float64)
+    pts -= pts.mean(axis=0)
+    axis = np.linalg.eigh(pts.T @ pts)[1][:, -1]
+    along = pts @ axis
+    return (along.max() - along.min() + 1) * res >= LONG_LENGTH
+
+
+def _parts(depth: np.ndarray, res: float, margin: int) -> list[_Part]:
     labels, n = ndimage.label(depth > MIN_HEIGHT, structure=_EIGHT)
-    masks = [labels == i + 1 for i in range(n)]
-    loose = [float(depth[m].max()) <= FREE_HEIGHT for m in masks]
-    cube_like = [not lo or m.sum() * res * res <= CUBE_AREA for m, lo in zip(masks, loose, strict=True)]
-    return [_Part(m, c, lo) for m, c, lo in zip(masks, cube_like, loose, strict=True)]
+    inner = np.zeros(depth.shape, dtype=bool)
+    inner[margin : depth.shape[0] - margin, margin : depth.shape[1] - margin] = True
+    out = []
+    for i in range(n):
+        m = labels == i + 1
+        loose = (
+            float(depth[m].max()) <= LOOSE_HEIGHT and m.sum() * res * res >= MIN_PART and bool(inner[m].all())
+        )
+        out.append(_Part(m, cube_like=not (loose and _long_object(m, res)), loose=loose))
+    return out
 
 
 def _allowed(
-    cube_like: bool,
+    part: _Part,
     others: list[_Part],
+    next_others: list[_Part],
     points: np.ndarray,
-    next_others: np.ndarray | None,
+    action_gap: float,
     shape: tuple[int, int],
     res: float,
 ) -> np.ndarray:
-    """Pixels where an object (cube-like or not) may lie: at the spawn distances from ``others``, the
-    action ``points`` and the next state's other objects (``next_others``, a mask). A footprint is clear
-    when all its pixels are allowed."""
+    """Pixels where ``part`` may lie: at the distances above from ``others`` and ``next_others`` (the
+    next state's objects but the part) and ``action_gap`` from the action ``points``. A footprint is
+    clear when all its pixels are allowed."""
     ok = np.ones(shape, dtype=bool)
 
     def keep_away(mask: np.ndarray, gap: float) -> None:
@@ -81,16 +116,16 @@ def _allowed(
             # Distance between pixel centres; footprints one pixel apart touch, hence the + 1.
             ok[ndimage.distance_transform_edt(~mask) < gap / res + 1] = False
 
-    far = np.zeros(shape, dtype=bool)  # to keep CUBE_GAP from
-    near = np.zeros(shape, dtype=bool)  # to keep GAP from
-    for p in others:
-        (far if cube_like and p.cube_like else near)[p.mask] = True
-    if next_others is not None:
-        near |= next_others
-    if len(points):
-        far[points[:, 0].astype(np.int64), points[:, 1].astype(np.int64)] = True
+    far = np.zeros(shape, dtype=bool)  # parts to keep CUBE_GAP from
+    near = np.zeros(shape, dtype=bool)  # parts to keep GAP from
+    for p in others + next_others:
+        (far if part.cube_like and p.cube_like else near)[p.mask] = True
     keep_away(far, CUBE_GAP)
     keep_away(near, GAP)
+    if len(points):
+        at = np.zeros(shape, dtype=bool)
+        at[points[:, 0], points[:, 1]] = True
+        keep_away(at, action_gap)
     return ok
 
 
@@ -98,9 +133,9 @@ def _moved(
     part: np.ndarray, depth: np.ndarray, k: int, num_rotations: int, centre: np.ndarray, margin: int
 ) -> np.ndarray | None:
     """The part's heights rotated by ``k * pi / R`` about its centroid and centred on ``centre`` (pixel
-    coordinates), nearest neighbour, on a zero image of ``depth``'s size; None if any of it would lie
-    within ``margin`` pixels of the edge or beyond."""
-    size = depth.shape[-1]
+    coordinates), nearest neighbour, on a zero image like ``depth``; None if any of it would lie within
+    ``margin`` pixels of the edge or beyond."""
+    h, w = depth.shape
     rows, cols = np.nonzero(part)
     c0 = np.array([rows.mean(), cols.mean()])
     reach = int(np.ceil(np.hypot(rows - c0[0], cols - c0[1]).max())) + 1
@@ -114,11 +149,13 @@ def _moved(
     dr, dc = qr - centre[0], qc - centre[1]
     sr = np.rint(c0[0] + cos * dr + sin * dc).astype(np.int64)
     sc = np.rint(c0[1] - sin * dr + cos * dc).astype(np.int64)
-    inside = (sr >= 0) & (sr < size) & (sc >= 0) & (sc < size)
+    inside = (sr >= 0) & (sr < h) & (sc >= 0) & (sc < w)
     hit = np.zeros_like(inside)
     hit[inside] = part[sr[inside], sc[inside]]
+    if not hit.any():
+        return None
     tr, tc = qr[hit].astype(np.int64), qc[hit].astype(np.int64)
-    if min(tr.min(), tc.min()) < margin or max(tr.max(), tc.max()) > size - 1 - margin:
+    if min(tr.min(), tc.min()) < margin or tr.max() > h - 1 - margin or tc.max() > w - 1 - margin:
         return None
     out = np.zeros_like(depth)
     out[tr, tc] = depth[sr[hit], sc[hit]]
@@ -132,36 +169,39 @@ def relayout(
     res: float,
     num_rotations: int,
     rng: np.random.Generator,
+    action_gap: float = ACTION_GAP,
     max_tries: int = 20,
     margin: int = 3,
 ) -> tuple[np.ndarray, np.ndarray | None, list[Move]]:
-    """``depth`` (and ``next_depth``, None to leave it out) with every free object moved; returns the
-    new heightmaps and the moves made. ``actions`` are (3,) or (N, 3) [row, col, rot] arrays,
-    rows of -1 ignored; ``res`` is metres per pixel."""
+    """``depth`` (and ``next_depth``, None to leave it out) of a pick transition with every free object
+    moved; returns the new heightmaps and the moves made. ``actions`` are (3,) or (N, 3) [row, col, rot]
+    arrays, rows of -1 ignored; ``res`` is metres per pixel."""
     depth = depth.copy()
     next_depth = None if next_depth is None else next_depth.copy()
     pts = np.concatenate([np.asarray(a, np.int64).reshape(-1, 3) for a in actions])
-    pts = pts[(pts >= 0).all(axis=1), :2].astype(np.float64)
-    parts = _parts(depth, res)
-    size = depth.shape[-1]
+    pts = pts[(pts >= 0).all(axis=1), :2]
+    parts = _parts(depth, res, margin)
+    next_parts = [] if next_depth is None else _parts(next_depth, res, margin)
     moves: list[Move] = []
     for i in rng.permutation(len(parts)):
         part = parts[i]
-        others = [p for j, p in enumerate(parts) if j != i]
-        nxt_others = None
+        if not part.loose:
+            continue
+        next_others: list[_Part] = []
         if next_depth is not None:
             # Untouched by the transition: the same pixels in the next state, nothing new around them.
-            if not np.array_equal(next_depth[part.mask], depth[part.mask]):
+            if np.abs(next_depth[part.mask] - depth[part.mask]).max() > UNTOUCHED:
                 continue
-            nxt_others = (next_depth > MIN_HEIGHT) & ~part.mask
-        if not part.free:
-            continue
-        allowed = _allowed(part.cube_like, others, pts, nxt_others, depth.shape, res)
+            next_others = [p for p in next_parts if not (p.mask & part.mask).any()]
+        others = [p for j, p in enumerate(parts) if j != i]
+        allowed = _allowed(part, others, next_others, pts, action_gap, depth.shape, res)
         if not allowed[part.mask].all():
             continue
         for _ in range(max_tries):
             k = int(rng.integers(0, 2 * num_rotations))
-            centre = rng.uniform(margin, size - 1 - margin, size=2)
+            centre = rng.uniform(margin, np.array(depth.shape) - 1 - margin)
+            if not allowed[tuple(np.rint(centre).astype(np.int64))]:
+                continue  # a quick rejection: the centroid pixel is (nearly always) in the footprint
             img = _moved(part.mask, depth, k, num_rotations, centre, margin)
             if img is None:
                 continue
@@ -170,9 +210,12 @@ def relayout(
                 continue
             depth[part.mask] = 0.0
             depth[new] = img[new]
-            if next_depth is not None:
+            if next_depth is not None:  # the same move, with the next state's own heights
+                later = _moved(part.mask, next_depth, k, num_rotations, centre, margin)
+                assert later is not None  # the same footprint as ``img``
                 next_depth[part.mask] = 0.0
-                next_depth[new] = img[new]
+                next_depth[new] = later[new]
+                next_parts = [replace(p, mask=new) if (p.mask & part.mask).any() else p for p in next_parts]
             parts[i] = replace(part, mask=new)
             moves.append(Move(part.mask, k, centre))
             break
@@ -182,16 +225,17 @@ def relayout(
 def relayout_batch(
     batch: Batch, res: float, num_rotations: int, rng: np.random.Generator, prob: float
 ) -> tuple[Batch, np.ndarray]:
-    """``batch`` with each transition re-laid out with probability ``prob`` (state and next state
+    """``batch`` with each pick transition re-laid out with probability ``prob`` (state and next state
     together; a terminal transition's next state, never used, is left as it is). Returns the batch and
     how many objects moved per transition."""
     depth, next_depth = batch.depth.copy(), batch.next_depth.copy()
     moved = np.zeros(len(depth), dtype=np.int64)
-    for i in np.nonzero(rng.random(len(depth)) < prob)[0]:
+    crop = batch.in_hand.shape[-1]
+    action_gap = max(ACTION_GAP, (crop / 2 * math.sqrt(2) + 1) * res)
+    for i in np.nonzero((rng.random(len(depth)) < prob) & ~batch.holding)[0]:
         nxt = None if batch.done[i] else next_depth[i]
-        d, n, moves = relayout(
-            depth[i], nxt, [batch.action[i], batch.expert_action[i]], res, num_rotations, rng
-        )
+        acts = [batch.action[i], batch.expert_action[i]]
+        d, n, moves = relayout(depth[i], nxt, acts, res, num_rotations, rng, action_gap)
         depth[i], moved[i] = d, len(moves)
         if n is not None:
             next_depth[i] = n

@@ -25,6 +25,6 @@ variants:
   # Tried for the every-seed goal: all 50 episodes (valid split included) and the best of the networks after every
   # 250 updates on 50 selection seeds; neither lifted the low seeds (results/ablation/house_building_4_select.md).
   - {name: demos_50_select, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, split: all}]", pretrain.select_every=250, eval.valid_episodes=50]}
-  # Tried for the every-seed goal: half the sampled transitions get their free objects (in no relation, away
-  # from the actions) moved elsewhere, new layouts with the same label (pixelds/learning/relayout.py).
+  # Tried for the every-seed goal: half the sampled pick transitions get their free objects (in no relation,
+  # away from the actions) moved elsewhere, new layouts with the same label (pixelds/learning/relayout.py).
   - {name: demos_50_relayout, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true}]", augment.relayout=0.5]}
