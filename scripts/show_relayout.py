@@ -25,7 +25,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dataset", type=Path)
     ap.add_argument("--out", type=Path, required=True, help="PNG to write")
-    ap.add_argument("--states", type=int, nargs="+", default=[0, 2, 4], help="pick steps to draw per episode")
+    ap.add_argument("--picks", type=int, nargs="+", default=[0, 1, 2], help="which picks to draw per episode")
     ap.add_argument("--episodes", type=int, default=2, help="episodes to draw")
     ap.add_argument("--layouts", type=int, default=3, help="re-laid-out versions per state")
     args = ap.parse_args()
@@ -49,13 +49,18 @@ def main() -> None:
         n = np.array(free[tau])
         print(f"{tau:4d}  {len(n):11d}  {(n > 0).mean():17.0%}  {n.mean():.2f}")
 
-    frames = [data.episodes()[e][0] + s for e in range(args.episodes) for s in args.states]
+    frames = []
+    for start, stop in data.episodes()[: args.episodes]:
+        picks = [f for f in range(start, stop - 1) if not data.holding[f]]
+        frames += [picks[p] for p in args.picks if p < len(picks)]
     cols = 1 + args.layouts
     fig, axes = plt.subplots(len(frames), cols, figsize=(2.2 * cols, 2.2 * len(frames)))
     for row, f in zip(np.atleast_2d(axes), frames, strict=True):
         a = data.expert_action[f]
+        acts = [data.action[f], a]
+        later = data.depth[f + 1]
         shown = [data.depth[f]] + [
-            relayout(data.depth[f], None, [a], res, rotations, rng)[0] for _ in range(args.layouts)
+            relayout(data.depth[f], later, acts, res, rotations, rng)[0] for _ in range(args.layouts)
         ]
         for i, (ax, img) in enumerate(zip(row, shown, strict=True)):
             ax.imshow(img, cmap="viridis", vmin=0, vmax=0.12)

@@ -5,6 +5,7 @@ simulator shows after it."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pybullet as pb
@@ -15,13 +16,16 @@ import pixelds
 from pixelds.expert.abstraction import BLOCK, PAIR_SPACING, PAIR_TOLERANCE
 from pixelds.learning.augment import MIN_HEIGHT
 from pixelds.learning.relayout import Move, relayout, relayout_batch
+from pixelds.sim.gripper import FINGER_HALF
+from pixelds.sim.primitives import GRIPPER_REACH
 
 R = 8
 RES = 0.3 / 90  # metres per pixel of the default workspace
 # What the moves must respect, from the task's own definitions rather than the module's constants:
 PAIR_GAP = PAIR_SPACING + PAIR_TOLERANCE - BLOCK  # two cubes' footprints this close can be a pair
 SPAWN_GAP = 0.02  # the scene generator's least distance between footprints
-CROP_CORNER = 12 * math.sqrt(2) * RES  # the 24-pixel in-hand crop's corner, from the pick pixel
+# From the pick pixel: the open fingers' sweep (5.9 cm), which also covers the 24-pixel in-hand crop.
+REACH = max(math.hypot(GRIPPER_REACH, FINGER_HALF[1]), 12 * math.sqrt(2) * RES)
 
 
 def _rebuild(env, moves: list[Move]) -> None:
@@ -139,7 +143,7 @@ def test_a_pair_a_stack_and_the_picked_cube_stay_put_and_free_objects_keep_their
         assert (
             ndimage.distance_transform_edt(~(d > MIN_HEIGHT) | brick)[brick].min() - 1
         ) * RES >= SPAWN_GAP - 1e-9
-        assert from_pick[cube | brick].min() > CROP_CORNER  # clear of the pick's fingers and crop
+        assert from_pick[cube | brick].min() > REACH  # clear of the pick's fingers and crop
     assert moved >= 140  # a free object that stays put is the exception
 
 
@@ -152,7 +156,7 @@ def test_moved_objects_keep_the_action_gap_from_every_action_pixel():
     from_points = (ndimage.distance_transform_edt(near) - 1) * RES
     for seed in range(30):
         d, _, moves = relayout(depth, None, points, RES, R, np.random.default_rng(seed))
-        assert len(moves) == 1 and from_points[d > MIN_HEIGHT].min() > CROP_CORNER
+        assert len(moves) == 1 and from_points[d > MIN_HEIGHT].min() > REACH
 
 
 def test_touching_cubes_keep_the_cube_gap_and_edge_or_tiny_parts_stay():
@@ -160,32 +164,62 @@ def test_touching_cubes_keep_the_cube_gap_and_edge_or_tiny_parts_stay():
     _cube(depth, 45, 20)
     depth[41:50, 25:37] = 0.029  # a triangle's footprint touching the cube: one part, not a long roof
     _cube(depth, 20, 70)
+    depth[70:79, 40:65] = 0.029  # a long roof's footprint, 3 x 8.3 cm
+    _cube(depth, 65, 52)  # touching it from the side: one part, not a long roof
     depth[0:6, 40:49] = 0.03  # a cube partly out of view
-    depth[80, 80] = 0.03  # a one-pixel speck
+    depth[84, 84] = 0.03  # a one-pixel speck
     stay = np.zeros_like(depth, dtype=bool)
-    stay[0:6, 40:49] = stay[80, 80] = True
+    stay[0:6, 40:49] = stay[84, 84] = True
     far_action = [np.array([85, 10, 0])]
     for seed in range(20):
         d, _, moves = relayout(depth, None, far_action, RES, R, np.random.default_rng(seed))
         np.testing.assert_array_equal(d[stay], depth[stay])
-        assert len(moves) <= 2
+        assert len(moves) <= 3
         parts, _ = ndimage.label(d > MIN_HEIGHT, structure=np.ones((3, 3)))
-        big = [parts == i for i in np.unique(parts[parts > 0]) if 60 < (parts == i).sum() < 300]
-        assert len(big) == 2  # the touching pair moved as one, never split
-        a, b = big
-        assert (ndimage.distance_transform_edt(~a)[b].min() - 1) * RES > PAIR_GAP
+        big = [parts == i for i in np.unique(parts[parts > 0]) if (parts == i).sum() > 60]
+        assert len(big) == 3  # the touching objects moved as one, never split
+        for m in big:  # every part holds a cube: cube gaps between all of them
+            others = np.logical_or.reduce([o for o in big if o is not m])
+            assert (ndimage.distance_transform_edt(~others)[m].min() - 1) * RES > PAIR_GAP
 
 
-def test_an_object_the_transition_changes_is_not_moved():
+def test_moved_objects_keep_the_cube_gap_from_where_the_next_state_has_its_neighbours():
+    depth = np.zeros((90, 90), np.float32)
+    _cube(depth, 20, 20)  # free
+    _cube(depth, 45, 45)  # nudged by the transition to (60, 60)
+    next_depth = depth.copy()
+    next_depth[41:50, 41:50] = 0.0
+    _cube(next_depth, 60, 60)
+    nudged = np.zeros_like(depth, dtype=bool)
+    nudged[56:65, 56:65] = True
+    far_action = [np.array([85, 5, 0])]
+    moved = 0
+    for seed in range(40):
+        d, n, moves = relayout(depth, next_depth, far_action, RES, R, np.random.default_rng(seed))
+        moved += len(moves)
+        np.testing.assert_array_equal(d[41:50, 41:50], depth[41:50, 41:50])  # the nudged cube stays
+        free_next = (n > MIN_HEIGHT) & ~nudged
+        assert (ndimage.distance_transform_edt(~nudged)[free_next].min() - 1) * RES > PAIR_GAP
+        before = np.zeros_like(nudged)
+        before[41:50, 41:50] = True
+        free_now = (d > MIN_HEIGHT) & ~before
+        assert (ndimage.distance_transform_edt(~before)[free_now].min() - 1) * RES > PAIR_GAP
+    assert moved >= 30
+
+
+def test_an_object_the_transition_touches_is_not_moved():
     depth = np.zeros((90, 90), np.float32)
     _cube(depth, 20, 20)
-    next_depth = depth.copy()
-    next_depth[16:25, 16:25] = 0.0
-    _cube(next_depth, 22, 22)  # nudged by the action's physics
+    nudged, stacked, joined = depth.copy(), depth.copy(), depth.copy()
+    nudged[16:25, 16:25] = 0.0
+    _cube(nudged, 22, 22)  # pushed two pixels
+    stacked[16:25, 16:25] = 0.06  # a cube put on it
+    _cube(joined, 20, 29)  # a cube put against it, its own pixels unchanged
     far_action = [np.array([80, 80, 0])]
-    for seed in range(5):
-        d, n, moves = relayout(depth, next_depth, far_action, RES, R, np.random.default_rng(seed))
-        assert moves == [] and np.array_equal(d, depth) and np.array_equal(n, next_depth)
+    for next_depth in (nudged, stacked, joined):
+        for seed in range(5):
+            d, n, moves = relayout(depth, next_depth, far_action, RES, R, np.random.default_rng(seed))
+            assert moves == [] and np.array_equal(d, depth) and np.array_equal(n, next_depth)
     d, _, moves = relayout(depth, None, far_action, RES, R, np.random.default_rng(0))
     assert len(moves) == 1 and not np.array_equal(d, depth)  # without the next state it is free
 
@@ -214,8 +248,9 @@ def test_batches_move_pick_transitions_only_and_leave_a_terminal_next_state():
         weight=np.ones(n, np.float32),
         index=np.arange(n),
     )
+    batch.action[0] = [20, 20, 0]  # an online pick that missed: the taken action differs from the label
     out, moved = relayout_batch(batch, RES, R, np.random.default_rng(0), prob=1.0)
-    assert list(moved > 0) == [True, True, False, False, True, True]
+    assert list(moved > 0) == [False, True, False, False, True, True]  # 0: both cubes under an action
     for i in range(n):
         if batch.holding[i]:
             np.testing.assert_array_equal(out.depth[i], depth)
@@ -226,3 +261,13 @@ def test_batches_move_pick_transitions_only_and_leave_a_terminal_next_state():
         assert min(_min_gaps(out.depth[i])) > PAIR_GAP
     _, none = relayout_batch(batch, RES, R, np.random.default_rng(0), prob=0.0)
     assert not none.any()
+    # A larger in-hand crop keeps moved objects farther from the pick: past its corner.
+    wide = replace(batch, in_hand=np.zeros((n, 40, 40), np.float32))
+    not_pick = np.ones((90, 90), dtype=bool)
+    not_pick[70, 70] = False
+    from_pick = (ndimage.distance_transform_edt(not_pick) - 1) * RES
+    for seed in range(10):
+        out, _ = relayout_batch(wide, RES, R, np.random.default_rng(seed), prob=1.0)
+        for i in (1, 4, 5):
+            moved_cube = (out.depth[i] > MIN_HEIGHT) & (from_pick > 0.03)
+            assert from_pick[moved_cube].min() > 20 * math.sqrt(2) * RES

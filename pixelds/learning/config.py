@@ -71,7 +71,7 @@ class AugmentSection:
     per_batch_online: bool = False
     # Probability that a sampled pick transition has its free objects (in no relation, away from the
     # actions) moved elsewhere on the table, before any transform (pixelds/learning/relayout.py): new
-    # layouts with the same tau* and a pick that still makes progress. 0: off.
+    # layouts with the same tau*, where the expert's pick still makes progress. 0: off.
     relayout: float = 0.0
 
 

@@ -6,14 +6,14 @@ objects whose layout the network has memorised. Moving the objects that no relat
 involves gives new scenes with the same abstract state: the same tau*, and the stored action still
 one step of an optimal plan (though not always the one the expert would pick in the new layout).
 
-An object is *free* when its part (connected object pixels) is one object lying on the table (no
-pixel above ``LOOSE_HEIGHT``), in full view, at least ``GAP`` from every other footprint and
-``CUBE_GAP`` between cube-sized ones or from a stack (farther than any two cubes that stand as a pair;
-stricter than the scene generator, which keeps cube centres 8.5 cm apart), and ``ACTION_GAP`` from
-every action pixel (neither picked, nor under the fingers, nor inside the in-hand crop the pick
-takes). A free object is rotated by ``k * pi / R`` about its centroid and moved to a random spot where
-the same rules hold, in the state and the next state alike: the transition does not touch it, so it is
-the same pixels in both.
+An object is *free* when its part (connected object pixels: touching objects move together) lies on
+the table (no pixel above ``LOOSE_HEIGHT``) in full view, at least ``GAP`` from every other footprint
+and ``CUBE_GAP`` when both are cube-sized (cubes, triangles, stacks, touching objects: farther than any
+two cubes that stand as a pair; stricter than the scene generator, which keeps cube centres 8.5 cm
+apart), and :func:`action_gap` from every action pixel (neither picked, nor under the fingers, nor
+inside the in-hand crop the pick takes). A free object is rotated by ``k * pi / R`` about its centroid
+and moved to a random spot where the same rules hold, in the state and the next state alike: the
+transition does not touch it, so it is the same pixels in both.
 
 Only pick transitions are re-laid out (:func:`relayout_batch`): a held state's in-hand image was
 cropped at an earlier pick whose place the transition does not record, so a neighbour it shows cannot
@@ -30,6 +30,8 @@ import numpy as np
 from scipy import ndimage
 
 from pixelds.learning.augment import MIN_HEIGHT
+from pixelds.sim.gripper import FINGER_HALF
+from pixelds.sim.primitives import GRIPPER_REACH
 
 if TYPE_CHECKING:
     from pixelds.learning.buffer import Batch
@@ -38,14 +40,13 @@ LOOSE_HEIGHT = 0.035  # metres: one object lying on the table is 3 cm tall, anyt
 GAP = 0.02  # metres between footprints, as the scene generator spawns them
 # Two cubes are a pair at centre distances up to 7.5 cm, footprints up to 4.5 cm apart.
 CUBE_GAP = 0.055
-# From an action pixel: past the fingers of a pick, and past the corner of the default 24-pixel in-hand
-# crop (5.7 cm at 90 pixels over 30 cm; relayout_batch widens it for a larger crop).
-ACTION_GAP = 0.06
+FINGER_REACH = math.hypot(GRIPPER_REACH, FINGER_HALF[1])  # metres: the open fingers' sweep, 5.9 cm
 CUBE = 0.03**2  # square metres, a cube's footprint
-# A loose part counts as one brick or roof (2 cm rules) only with that area and an elongated shape;
-# anything else, two touching cubes included, keeps the cube rules.
+# A loose part counts as one brick or roof (2 cm rules) only with that area, length and width; anything
+# else, touching objects included, keeps the cube rules. Three cubes touching in a row look like a brick.
 LONG_AREA = (0.75 * 0.03 * 0.084, 1.3 * 0.03 * 0.09)
-LONG_LENGTH = 0.077  # metres along the part's long axis (a long roof 8.4 cm, a cube touching a triangle 7)
+LONG_LENGTH = (0.077, 0.095)  # metres along the long axis: a long roof 8.4 cm, a cube touching a triangle 7
+LONG_WIDTH = 0.036  # metres across it: a brick or roof 3 cm, a cube beside either 6
 MIN_PART = 0.5 * CUBE  # smaller parts (specks) are left where they are
 # Metres: the simulator settles untouched objects by far less between two states; a part whose pixels
 # change more than this (or that shifts by a pixel, changing edge pixels by its height) was touched.
@@ -71,16 +72,22 @@ class _Part:
 
 
 def _long_object(mask: np.ndarray, res: float) -> bool:
-    """Whether a loose part has a brick's or a long roof's area and length (its extent along the
-    principal axis of its pixels)."""
+    """Whether a loose part has a brick's or a long roof's area, length and width (its extents along
+    and across the principal axis of its pixels)."""
     area = mask.sum() * res * res
     if not LONG_AREA[0] <= area <= LONG_AREA[1]:
         return False
     pts = np.argwhere(mask).astype(np.float64)
     pts -= pts.mean(axis=0)
-    axis = np.linalg.eigh(pts.T @ pts)[1][:, -1]
-    along = pts @ axis
-    return (along.max() - along.min() + 1) * res >= LONG_LENGTH
+    axes = np.linalg.eigh(pts.T @ pts)[1]
+    across, along = (np.ptp(pts @ axes[:, i]) + 1 for i in (0, 1))
+    return LONG_LENGTH[0] <= along * res <= LONG_LENGTH[1] and across * res <= LONG_WIDTH
+
+
+def action_gap(in_hand_size: int, res: float) -> float:
+    """Least distance in metres of a moved footprint from an action pixel: past the open fingers'
+    sweep and the corner of the in-hand crop a pick takes (``in_hand_size`` pixels square)."""
+    return max(FINGER_REACH, (in_hand_size / 2 * math.sqrt(2) + 1) * res)
 
 
 def _parts(depth: np.ndarray, res: float, margin: int) -> list[_Part]:
@@ -102,12 +109,12 @@ def _allowed(
     others: list[_Part],
     next_others: list[_Part],
     points: np.ndarray,
-    action_gap: float,
+    from_actions: float,
     shape: tuple[int, int],
     res: float,
 ) -> np.ndarray:
     """Pixels where ``part`` may lie: at the distances above from ``others`` and ``next_others`` (the
-    next state's objects but the part) and ``action_gap`` from the action ``points``. A footprint is
+    next state's objects but the part) and ``from_actions`` from the action ``points``. A footprint is
     clear when all its pixels are allowed."""
     ok = np.ones(shape, dtype=bool)
 
@@ -125,7 +132,7 @@ def _allowed(
     if len(points):
         at = np.zeros(shape, dtype=bool)
         at[points[:, 0], points[:, 1]] = True
-        keep_away(at, action_gap)
+        keep_away(at, from_actions)
     return ok
 
 
@@ -169,13 +176,15 @@ def relayout(
     res: float,
     num_rotations: int,
     rng: np.random.Generator,
-    action_gap: float = ACTION_GAP,
+    gap_from_actions: float | None = None,
     max_tries: int = 20,
     margin: int = 3,
 ) -> tuple[np.ndarray, np.ndarray | None, list[Move]]:
     """``depth`` (and ``next_depth``, None to leave it out) of a pick transition with every free object
     moved; returns the new heightmaps and the moves made. ``actions`` are (3,) or (N, 3) [row, col, rot]
-    arrays, rows of -1 ignored; ``res`` is metres per pixel."""
+    arrays, rows of -1 ignored; ``res`` is metres per pixel; ``gap_from_actions`` defaults to
+    :func:`action_gap` for the 24-pixel in-hand crop."""
+    gap = action_gap(24, res) if gap_from_actions is None else gap_from_actions
     depth = depth.copy()
     next_depth = None if next_depth is None else next_depth.copy()
     pts = np.concatenate([np.asarray(a, np.int64).reshape(-1, 3) for a in actions])
@@ -189,12 +198,16 @@ def relayout(
             continue
         next_others: list[_Part] = []
         if next_depth is not None:
-            # Untouched by the transition: the same pixels in the next state, nothing new around them.
+            # Untouched by the transition: the same part in the next state (nothing pushed against it)
+            # with the same heights.
+            same = [p for p in next_parts if (p.mask & part.mask).any()]
+            if len(same) != 1 or not np.array_equal(same[0].mask, part.mask):
+                continue
             if np.abs(next_depth[part.mask] - depth[part.mask]).max() > UNTOUCHED:
                 continue
-            next_others = [p for p in next_parts if not (p.mask & part.mask).any()]
+            next_others = [p for p in next_parts if p is not same[0]]
         others = [p for j, p in enumerate(parts) if j != i]
-        allowed = _allowed(part, others, next_others, pts, action_gap, depth.shape, res)
+        allowed = _allowed(part, others, next_others, pts, gap, depth.shape, res)
         if not allowed[part.mask].all():
             continue
         for _ in range(max_tries):
@@ -230,12 +243,11 @@ def relayout_batch(
     how many objects moved per transition."""
     depth, next_depth = batch.depth.copy(), batch.next_depth.copy()
     moved = np.zeros(len(depth), dtype=np.int64)
-    crop = batch.in_hand.shape[-1]
-    action_gap = max(ACTION_GAP, (crop / 2 * math.sqrt(2) + 1) * res)
+    gap = action_gap(batch.in_hand.shape[-1], res)
     for i in np.nonzero((rng.random(len(depth)) < prob) & ~batch.holding)[0]:
         nxt = None if batch.done[i] else next_depth[i]
         acts = [batch.action[i], batch.expert_action[i]]
-        d, n, moves = relayout(depth[i], nxt, acts, res, num_rotations, rng, action_gap)
+        d, n, moves = relayout(depth[i], nxt, acts, res, num_rotations, rng, gap)
         depth[i], moved[i] = d, len(moves)
         if n is not None:
             next_depth[i] = n
