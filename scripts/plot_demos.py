@@ -31,7 +31,10 @@ def collect(root: Path) -> dict[str, dict[int, list[dict]]]:
     out: dict[str, dict[int, list[dict]]] = {}
     for info in sorted(root.glob("*/demos_*/seed-*/eval_info.json")):
         task, variant, seed = info.parts[-4], info.parts[-3], info.parts[-2]
-        n = int(re.fullmatch(r"demos_(\d+)", variant).group(1))
+        plain = re.fullmatch(r"demos_(\d+)", variant)
+        if plain is None:  # a study on top of a point (demos_50_select, ...): its own report
+            continue
+        n = int(plain.group(1))
         run = json.loads(info.read_text())
         run["seed"] = int(seed.split("-")[1])
         out.setdefault(task, {}).setdefault(n, []).append(run)
