@@ -8,6 +8,7 @@ state, as training moves them).
 from __future__ import annotations
 
 import argparse
+import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -37,6 +38,7 @@ def main() -> None:
     rng = np.random.default_rng(0)
 
     free = defaultdict(list)  # tau* -> objects moved per state
+    began = time.perf_counter()
     for start, stop in data.episodes():
         for f in range(start, stop - 1):  # the last frame is the goal state, with no action
             if data.holding[f]:
@@ -44,6 +46,8 @@ def main() -> None:
             acts = [data.action[f], data.expert_action[f]]
             _, _, moves = relayout(data.depth[f], data.depth[f + 1], acts, res, rotations, rng)
             free[int(data.tau[f])].append(len(moves))
+    took = (time.perf_counter() - began) / sum(len(v) for v in free.values())
+    print(f"relayout: {took * 1e3:.1f} ms per pick transition (state and next state)")
     print("tau*  pick states  with a free object  objects moved (mean)")
     for tau in sorted(free, reverse=True):
         n = np.array(free[tau])

@@ -1,4 +1,4 @@
-name: demos-house_building_4-demos_50
+name: demos-house_building_4-demos_50_relayout
 seed: 0
 device: cpu
 threads: 1
@@ -41,6 +41,7 @@ datasets:
     workers: 2
     keep_failures: false
   max_episodes: null
+  split: train
   permanent: true
 buffer:
   capacity: 100000
@@ -51,6 +52,7 @@ augment:
   online: false
   per_batch: true
   per_batch_online: false
+  relayout: 0.5
 pretrain:
   updates: 4000
   algo: null
@@ -58,6 +60,7 @@ pretrain:
   checkpoint_every: 200
   warmup: 500
   lr_end: 1.0e-05
+  select_every: 0
 online:
   episodes: 0
   workers: 1
@@ -104,3 +107,14 @@ variants:
   overrides:
   - 'datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes:
     50, workers: 2}, permanent: true}]'
+- name: demos_50_select
+  overrides:
+  - 'datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes:
+    50, workers: 2}, permanent: true, split: all}]'
+  - pretrain.select_every=250
+  - eval.valid_episodes=50
+- name: demos_50_relayout
+  overrides:
+  - 'datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes:
+    50, workers: 2}, permanent: true}]'
+  - augment.relayout=0.5

@@ -1,5 +1,5 @@
-name: demos-house_building_4-demos_50_relayout
-seed: 2
+name: demos-house_building_4-demos_50
+seed: 1
 device: cpu
 threads: 1
 task: house_building_4
@@ -41,7 +41,6 @@ datasets:
     workers: 2
     keep_failures: false
   max_episodes: null
-  split: train
   permanent: true
 buffer:
   capacity: 100000
@@ -52,7 +51,6 @@ augment:
   online: false
   per_batch: true
   per_batch_online: false
-  relayout: 0.5
 pretrain:
   updates: 4000
   algo: null
@@ -60,7 +58,6 @@ pretrain:
   checkpoint_every: 200
   warmup: 500
   lr_end: 1.0e-05
-  select_every: 0
 online:
   episodes: 0
   workers: 1
@@ -71,7 +68,7 @@ online:
   eps_end: 0.0
   eps_episodes: 10000
   noise_c: 0.1
-  seed_start: 502000000
+  seed_start: 501000000
   lr_end: null
 eval:
   every: 0
@@ -107,14 +104,3 @@ variants:
   overrides:
   - 'datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes:
     50, workers: 2}, permanent: true}]'
-- name: demos_50_select
-  overrides:
-  - 'datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes:
-    50, workers: 2}, permanent: true, split: all}]'
-  - pretrain.select_every=250
-  - eval.valid_episodes=50
-- name: demos_50_relayout
-  overrides:
-  - 'datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes:
-    50, workers: 2}, permanent: true}]'
-  - augment.relayout=0.5
