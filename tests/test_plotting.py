@@ -49,7 +49,7 @@ def test_pure_imitation_runs_plot_their_loss_and_eval_refuses_them(tmp_path, cap
     assert main(["plot", str(tmp_path / "bc"), "--out", str(png)]) == 0
     out = capsys.readouterr().out
     assert "drawing the training loss" in out and png.stat().st_size > 5000
-    assert "| imitation-x | 2 | 0 | 62.5% (8 episodes) |" in png.with_suffix(".md").read_text()
+    assert "| imitation-x | 2 | 0 | 62.5% (8 episodes) |" in png.with_suffix(".table.md").read_text()
 
     assert main(["plot", str(tmp_path / "bc"), "--metric", "eval", "--out", str(tmp_path / "e.png")]) == 1
     err = capsys.readouterr().err.strip()

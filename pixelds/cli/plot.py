@@ -13,7 +13,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "runs", nargs="+", metavar="RUN_DIR", help="run folders, or folders holding them (a sweep)"
     )
-    p.add_argument("--out", default="curves.png", help="PNG to write; the table goes next to it as .md")
+    p.add_argument(
+        "--out",
+        default="curves.png",
+        help="PNG to write (default: curves.png); the table goes next to it as .table.md",
+    )
     p.add_argument("--metric", choices=["eval", "train", "loss", "select"], default=None,
                    help="held-out evaluations (the default), training success in a moving window, the "
                         "training loss against updates (default for runs with no online phase), or the "
@@ -39,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
         print("no held-out evaluations during training in these runs: drawing the training loss")
     out = plot_curves(groups, Path(args.out), metric=metric, window=args.window, title=args.title)
     table = format_table(results_table(groups))
-    Path(out).with_suffix(".md").write_text(table + "\n")
+    table_path = Path(out).with_suffix(".table.md")
+    table_path.write_text(table + "\n")
     print(table)
-    print(f"wrote {out} and {Path(out).with_suffix('.md')}")
+    print(f"wrote {out} and {table_path}")
     return 0
