@@ -201,3 +201,19 @@ def test_cli_output_into_a_closed_pipe_is_not_an_error():
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err.decode()
     assert b"Broken pipe" not in err and b"Traceback" not in err
+
+
+def test_committed_runs_belong_to_their_variant_whatever_it_was_named_then(tmp_path):
+    """A sweep skips finished runs: these ran as variants since renamed (demos_50_relayout became the
+    recipe's demos_50 when re-layout became its default), and a different config is still refused."""
+    import shutil
+
+    from pixelds.learning.run_dir import RunDir
+
+    results = Path(__file__).parents[1] / "results/demos/house_building_4"
+    data = load_recipe("demos/house_building_4")
+    for variant in ("demos_50", "demos_50_no_relayout"):
+        run = RunDir(shutil.copytree(results / variant / "seed-1", tmp_path / variant))
+        assert run.belongs_to(resolve(data, variant, 1)), variant
+        assert not run.belongs_to(resolve(data, variant, 2))
+    assert not RunDir(tmp_path / "demos_50").belongs_to(resolve(data, "demos_50_no_relayout", 1))

@@ -36,9 +36,10 @@ import yaml
 from pixelds.errors import PixeldsError
 from pixelds.typed_config import ConfigError, from_dict, to_dict
 
-# How a run executes, or the sweep around it, not what it computes: a resume may change these (fewer
-# threads on a busy box; a variant or seed added to the recipe since, its own overrides already applied).
-EXECUTION_KEYS = ("threads", "seeds", "variants")
+# How a run is named or executes, or the sweep around it, not what it computes: a resume may change these
+# (fewer threads on a busy box; a variant renamed, or one added to the recipe since, its own overrides
+# already applied).
+EXECUTION_KEYS = ("name", "threads", "seeds", "variants")
 
 
 def _identity(config: dict) -> dict:
