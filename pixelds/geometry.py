@@ -79,12 +79,6 @@ def nearest_rotation_index(yaw: float, num_rotations: int) -> int:
     return int(round((yaw % math.pi) / step)) % num_rotations
 
 
-def angle_difference_mod_pi(a: float, b: float) -> float:
-    """Smallest absolute difference between two axis directions (angles modulo pi)."""
-    d = (a - b) % math.pi
-    return min(d, math.pi - d)
-
-
 def rotate_image(
     img: np.ndarray,
     theta: float,

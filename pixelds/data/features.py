@@ -119,10 +119,6 @@ class EpisodeRecord:
     def num_frames(self) -> int:
         return int(len(self.frames["tau_star"]))
 
-    @property
-    def num_actions(self) -> int:
-        return self.num_frames - 1
-
     def digest(self) -> str:
         return episode_digest(self.frames)
 

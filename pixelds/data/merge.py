@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from pixelds.data import lerobot_compat as compat
@@ -196,13 +195,3 @@ def merge(sources: list[Source], out_root: Path) -> tuple[int, int]:
     compat.write_info(info, out_root)
     compat.write_stats(compat.aggregate_stats(all_stats), out_root)
     return total_episodes, total_frames
-
-
-def dataset_episode_count(root: Path) -> int:
-    return int(read_json(Path(root) / "meta/info.json")["total_episodes"])
-
-
-def count_check(root: Path) -> tuple[int, int]:
-    """(episodes, frames) as stored in the data files, for cross-checking info.json."""
-    data = _read_tables(Path(root) / "data")
-    return len(pc.unique(data.column("episode_index"))), data.num_rows

@@ -37,10 +37,6 @@ class EnvConfig:
         return ActionSpace(self.pixels, self.num_rotations, self.in_hand_size)
 
     @classmethod
-    def field_names(cls) -> list[str]:
-        return [f.name for f in dataclasses.fields(cls)]
-
-    @classmethod
     def from_kwargs(cls, **kwargs: Any) -> EnvConfig:
         """Typed and checked like every config (an unknown key or a wrong type is a ValueError)."""
         from pixelds.typed_config import from_dict

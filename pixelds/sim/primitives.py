@@ -163,7 +163,3 @@ def place(world: World, heightmap: np.ndarray, held: int, x: float, y: float, ya
 
 def _touches_any(client: int, body: int, others: set[int]) -> bool:
     return any(pt[2] in others for pt in pb.getContactPoints(bodyA=body, physicsClientId=client))
-
-
-def tilt_of(rotation: np.ndarray) -> float:
-    return math.acos(float(np.clip(rotation[2, 2], -1.0, 1.0)))

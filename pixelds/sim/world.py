@@ -224,11 +224,6 @@ class World:
             polys.append((normals, offsets, verts, st.rotation, st.position))
         return render_heightmap(self.workspace, polys)
 
-    def in_contact(self, a: int, b: int, link_a: int | None = None) -> bool:
-        """Whether bodies ``a`` and ``b`` touch (within PyBullet's contact margin)."""
-        kw = {} if link_a is None else {"linkIndexA": link_a}
-        return len(pb.getContactPoints(a, b, physicsClientId=self.client, **kw)) > 0
-
     def touching_pairs(self) -> set[tuple[int, int]]:
         """Object index pairs (i < j) in contact, plus (i, -1) for objects touching the table."""
         index = {b: i for i, b in enumerate(self.bodies)}

@@ -60,11 +60,6 @@ class NetworkConfig:
         if not self.height_scale > 0:
             raise ValueError(f"height_scale: must be > 0, got {self.height_scale}")
 
-    @property
-    def is_fcn(self) -> bool:
-        """Whether this is one of the thesis's rotate-the-input FCN architectures."""
-        return self.arch in FCN_ARCHITECTURES
-
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
