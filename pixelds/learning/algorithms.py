@@ -155,10 +155,7 @@ def compute_loss(
             q_map, stage = net.q_all_and_stage(b.depth, b.in_hand, b.holding)
         else:
             q_map = net.q_all(b.depth, b.in_hand, b.holding)
-        flat = q_map.reshape(q_map.shape[0], -1)
-        _, _, h, w = q_map.shape
-        idx = b.action[:, 2] * (h * w) + b.action[:, 0] * w + b.action[:, 1]
-        q_sa = flat.gather(1, idx.unsqueeze(1)).squeeze(1)
+        q_sa = q_map.flatten(1).gather(1, losses.flat_index(b.action, q_map)[:, None])[:, 0]
     else:
         q_map = None
         extra = {"with_stage": True} if with_stage else {}

@@ -66,8 +66,8 @@ class AugmentSection:
     # Move every sampled transition by a fresh random transform at every update (state and next state
     # together), on top of any stored copies: each update sees new scenes at no memory cost.
     per_batch: bool = False
-    # The same, in online updates only: pretraining sees the stored copies as they are (as in the runs
-    # that validated house_building_4's behaviour cloning), the learner's own transitions get moved.
+    # The same, in online updates only: pretraining sees the stored copies as they are, the learner's own
+    # transitions get moved.
     per_batch_online: bool = False
     # Probability that a sampled pick transition has its free objects (in no relation, away from the
     # actions) moved elsewhere on the table, before any transform (pixelds/learning/relayout.py): new
@@ -90,14 +90,14 @@ class PretrainSection:
     # updates; a kill loses at most this many. Cheap: the pre-fill is rebuilt, not saved (unless save_buffer).
     checkpoint_every: int = 200
     # Learning rate ramped linearly from lr / warmup to lr over the first ``warmup`` updates: early Adam
-    # steps at the full rate can blow a fresh network's Q maps up (house_building_4 seed 2 diverged so).
+    # steps at the full rate, on second-moment estimates from a few batches, can blow a fresh Q map up.
     warmup: int = 0
     # Learning rate annealed linearly from its warmed-up value at update ``warmup`` toward this, reached
     # after the last update (None: held). Behaviour cloning at a constant rate ends on a noisier arg-max.
     lr_end: float | None = None
     # > 0 (with eval.valid_episodes): score the network on the selection seeds every this many updates and
     # after the last, and report the best. It pays only where networks differ by more than the selection
-    # seeds' noise: converged house_building_4 behaviour cloning does not (results/ablation).
+    # seeds' noise, not once behaviour cloning has converged.
     select_every: int = 0
 
 
@@ -114,7 +114,7 @@ class OnlineSection:
     noise_c: float = 0.1  # Gaussian exploration noise N(0, (c * eps)^2) on the Q map
     seed_start: int = ONLINE_SEED_START  # first training-episode seed (past any dataset's seeds)
     # Learning rate annealed linearly from algo.lr at online episode 0 to this at the last (None: held at
-    # algo.lr). Late online updates at the full rate can move a good network's arg-max by 20 points.
+    # algo.lr). Late online updates at the full rate keep moving a good network's arg-max.
     lr_end: float | None = None
 
 

@@ -42,7 +42,8 @@ def qstar_loss(q_sa: torch.Tensor, tau_next: torch.Tensor, gamma: float) -> torc
     return huber(q_sa, qstar_target(tau_next, gamma).to(q_sa.dtype))
 
 
-def _flat_index(actions: torch.Tensor, q_all: torch.Tensor) -> torch.Tensor:
+def flat_index(actions: torch.Tensor, q_all: torch.Tensor) -> torch.Tensor:
+    """Each action's [row, col, rot] as its index into the flattened (B, R * H * W) Q map."""
     _, r, h, w = q_all.shape
     return actions[:, 2] * (h * w) + actions[:, 0] * w + actions[:, 1]
 
@@ -55,7 +56,7 @@ def cross_entropy(q_all: torch.Tensor, expert_action: torch.Tensor, temperature:
     """
     b = q_all.shape[0]
     logits = q_all.reshape(b, -1) / temperature
-    return F.cross_entropy(logits, _flat_index(expert_action, q_all), reduction="none")
+    return F.cross_entropy(logits, flat_index(expert_action, q_all), reduction="none")
 
 
 def sdqfd_margin(q_all: torch.Tensor, expert_action: torch.Tensor, margin: float = 0.1) -> torch.Tensor:
@@ -67,7 +68,7 @@ def sdqfd_margin(q_all: torch.Tensor, expert_action: torch.Tensor, margin: float
     """
     b = q_all.shape[0]
     flat = q_all.reshape(b, -1)
-    idx = _flat_index(expert_action, q_all)
+    idx = flat_index(expert_action, q_all)
     q_e = flat.gather(1, idx.unsqueeze(1))
     viol = F.relu(flat + margin - q_e)
     viol = viol.scatter(1, idx.unsqueeze(1), 0.0)
