@@ -103,6 +103,42 @@ def test_per_batch_online_moves_only_the_online_updates(dataset, tmp_path, monke
     assert online_updates > 0 and len(calls) == online_updates
 
 
+def test_online_copies_prioritized_replay_and_a_saved_buffer_that_a_resume_restores(
+    dataset, tmp_path, monkeypatch
+):
+    import numpy as np
+
+    made = []
+    real = Trainer._copies
+
+    def counting(self, episode):
+        out = real(self, episode)
+        made.append((self.state.phase, len(out)))
+        return out
+
+    monkeypatch.setattr(Trainer, "_copies", counting)
+    cfg = from_dict(TrainConfig, _cfg(dataset, **{
+        "algo.name": "dqn_qstar", "pretrain.updates": 2, "online.episodes": 2, "online.workers": 0,
+        "online.updates_per_step": 0.3,
+        "eval.final_episodes": 1, "checkpoint_every": 1, "augment.copies": 2, "augment.online": True,
+        "buffer.prioritized": True, "buffer.capacity": 2000, "save_buffer": True}))  # fmt: skip
+    first = Trainer(cfg, tmp_path / "run", progress=False)
+    first.train()
+    online = [n for phase, n in made if phase == "online"]
+    assert len(online) == 2 and sum(online) > 0  # every online episode was offered for copies
+    saved = first.buf.state_dict()
+    pri = first.buf.priority[: len(first.buf)]
+    assert len(np.unique(pri)) > 2  # TD errors set the sampled transitions' priorities
+
+    ckpt = first.run.latest_checkpoint()
+    assert (ckpt / "buffer.npz").is_file()
+    again = Trainer(cfg, tmp_path / "run", resume=True, progress=False)
+    again.train()  # rebuilds the pre-fill from the datasets, then restores the saved buffer over it
+    assert len(again.buf) == len(first.buf) > 0
+    restored = again.buf.state_dict()
+    assert all(np.array_equal(restored[k], saved[k]) for k in saved)
+
+
 def test_relayout_moves_objects_in_every_update_and_rejects_a_bad_probability(dataset, tmp_path, monkeypatch):
     from pixelds.learning import trainer as trainer_module
     from pixelds.typed_config import ConfigError
