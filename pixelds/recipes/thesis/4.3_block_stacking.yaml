@@ -1,5 +1,6 @@
 # Thesis section 4.3 on block_stacking: the seven algorithms of table 5.1 from scratch with the thesis's hyper-parameters
 # and its proposed network (d), 5 seeds. GPU-scale (10k-25k episodes per run), not run on the project's CPU.
+# ADET's softmax is the thesis's plain one (temperature 1), not the package default 0.1.
 #   pixelds sweep recipes/thesis/4.3_block_stacking.yaml --parallel K
 #   pixelds plot runs/thesis-4.3-block_stacking --out runs/thesis-4.3-block_stacking.png
 name: thesis-4.3-block_stacking
@@ -24,5 +25,5 @@ variants:
   - {name: dqn_guided, overrides: [algo.name=dqn_guided]}
   - {name: dqn_qstar_guided, overrides: [algo.name=dqn_qstar_guided]}
   - {name: dagger, overrides: [algo.name=dagger]}
-  - {name: adet, overrides: [algo.name=adet]}
-  - {name: adet_qstar, overrides: [algo.name=adet_qstar]}
+  - {name: adet, overrides: [algo.name=adet, algo.temperature=1.0]}
+  - {name: adet_qstar, overrides: [algo.name=adet_qstar, algo.temperature=1.0]}
