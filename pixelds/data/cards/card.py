@@ -265,16 +265,8 @@ def check_license(license: str) -> None:
         )
 
 
-def build_values(
-    info: dict, meta: dict, stats: DatasetStats, repo_id: str | None = None, license: str = DEFAULT_LICENSE
-) -> dict[str, str]:
-    """The template values from already-loaded metadata and statistics (pure: no file access)."""
-    check_license(license)
-    gen, env = meta["generation"], meta["env_config"]
-    task = gen["task"]
-    values = task_values(task, gen.get("env", {}))
-    values["task_description"] = meta.get("task_description") or values["task_description"]
-
+def _feature_rows(info: dict, env: dict) -> list[str]:
+    """One table row per stored feature: name, dtype, shape and what it holds."""
     table = feature_table(env["pixels"], env["in_hand_size"])
     rows = []
     for name, spec in info["features"].items():
@@ -284,9 +276,12 @@ def build_values(
         if (spec.get("info") or {}).get("is_depth_map"):
             dtype, desc = "image (depth map)", f"{desc}; float32 TIFF, metres"
         rows.append(f"| `{name}` | {dtype} | {_cell(shape)} | {_cell(desc)} |")
-    pixels = env["pixels"]
+    return rows
+
+
+def _picture_values(meta: dict, pixels: int) -> dict[str, str]:
+    """How the heightmaps are stored and read back, which depends on the storage schema."""
     schema = dataset_schema(meta) or SCHEMA
-    depth_key = stored_name("observation.depth", schema)
     if schema >= 2:
         pictures = (
             "The heightmap and the in-hand crop are LeRobot depth-map images (`info.is_depth_map`, "
@@ -301,15 +296,44 @@ def build_values(
     else:
         pictures = "This dataset stores the heightmap and the in-hand crop as 2-D float32 arrays (schema 1)."
         unit_note, unit_arg = "", ""
+    return {
+        "pictures_note": pictures,
+        "depth_key": stored_name("observation.depth", schema),
+        "depth_unit_note": unit_note,
+        "depth_unit_arg": unit_arg,
+        "depth_item_shape": f"1, {pixels}, {pixels}" if schema >= 2 else f"{pixels}, {pixels}",
+        "depth_pair_shape": f"2, 1, {pixels}, {pixels}" if schema >= 2 else f"2, {pixels}, {pixels}",
+    }
 
+
+def _episode_values(stats: DatasetStats) -> dict[str, str]:
+    """Counts, episode lengths, tau* at reset and sizes."""
     lengths = np.asarray(stats.lengths)
     tau0 = Counter(stats.tau_at_reset)
     tau_rows = [f"| {t} | {n} | {100 * n / stats.episodes:.0f}% |" for t, n in sorted(tau0.items())]
     optimal = sum(1 for n, t in zip(stats.lengths, stats.tau_at_reset, strict=True) if n == t)
+    return {
+        "size_category": _size_category(stats.frames),
+        "episodes": f"{stats.episodes:,}",
+        "frames": f"{stats.frames:,}",
+        "actions": f"{stats.actions:,}",
+        "final_successes": f"{sum(stats.final_success):,} / {stats.episodes:,}",
+        "length_min": str(int(lengths.min())),
+        "length_mean": f"{lengths.mean():.2f}",
+        "length_max": str(int(lengths.max())),
+        "tau_table": "\n".join(tau_rows),
+        "tau_mean": f"{np.mean(stats.tau_at_reset):.2f}",
+        "optimal_episodes": f"{optimal:,} / {stats.episodes:,}",
+        "data_size": _bytes(stats.data_bytes),
+        "meta_size": _bytes(stats.meta_bytes),
+        "total_size": _bytes(stats.data_bytes + stats.meta_bytes),
+        "data_bytes_per_frame": _bytes(stats.data_bytes / max(stats.frames, 1)),
+        "bytes_per_frame": _bytes((stats.data_bytes + stats.meta_bytes) / max(stats.frames, 1)),
+    }
 
-    expert = meta["expert"]
-    rate = expert.get("success_rate")
-    seeds, ranges, split = meta["seeds"], meta["seed_ranges"], meta["split"]
+
+def _provenance_values(meta: dict) -> dict[str, str]:
+    """The command that made the dataset, the expert's record, seeds, split and digest."""
     command = meta.get("command") or ""
     if command:
         command_note = "This is the command recorded in `meta/pixelds.json` when the dataset was written."
@@ -319,6 +343,43 @@ def build_values(
             "The dataset was written through the Python API, which records no command line; the "
             "command above makes the same dataset."
         )
+    expert = meta["expert"]
+    rate = expert.get("success_rate")
+    seeds, ranges, split = meta["seeds"], meta["seed_ranges"], meta["split"]
+    return {
+        "command": command,
+        "command_note": command_note,
+        "expert_attempts": f"{expert['attempts']:,}",
+        "expert_successes": f"{expert['successes']:,}",
+        "expert_rate": "n/a" if rate is None else f"{100 * rate:.1f}%",
+        "discarded": f"{len(seeds['discarded']):,}",
+        "failed_kept": f"{len(seeds['failed_kept']):,}",
+        "seed_start": str(seeds["start"]),
+        "seed_stop": str(seeds["stop"]),
+        "seeds_kept": f"{len(seeds['kept']):,}",
+        "dataset_seed_start": f"{ranges['dataset'][0]:,}",
+        "dataset_seed_stop": f"{ranges['dataset'][1]:,}",
+        "eval_seed_start": f"{ranges['evaluation'][0]:,}",
+        "eval_seed_stop": f"{ranges['evaluation'][1]:,}",
+        "train_episodes": f"{len(split['train_episodes']):,}",
+        "valid_episodes": f"{len(split['valid_episodes']):,}",
+        "split_rule": split["rule"],
+        "valid_modulus": str(split["valid_modulus"]),
+        "valid_remainder": str(split["valid_remainder"]),
+        "digest": meta["digest"]["value"],
+        "digest_algorithm": meta["digest"]["algorithm"],
+    }
+
+
+def build_values(
+    info: dict, meta: dict, stats: DatasetStats, repo_id: str | None = None, license: str = DEFAULT_LICENSE
+) -> dict[str, str]:
+    """The template values from already-loaded metadata and statistics (pure: no file access)."""
+    check_license(license)
+    gen, env = meta["generation"], meta["env_config"]
+    task = gen["task"]
+    values = task_values(task, gen.get("env", {}))
+    values["task_description"] = meta.get("task_description") or values["task_description"]
     shown_repo = repo_id or f"YOUR_HF_USER/pixelds-{task}"
     repo_note = (
         f"On the Hub: [{repo_id}](https://huggingface.co/datasets/{repo_id})."
@@ -326,6 +387,7 @@ def build_values(
         else f"Replace `{shown_repo}` below with the dataset's repo id (`pixelds push` renders the card "
         "again with it)."
     )
+    kept = meta["seeds"]["kept"]
     frames_of_ep0 = stats.lengths[0] + 1 if stats.lengths else 0
     marker = {
         "digest": meta["digest"]["value"],
@@ -334,16 +396,12 @@ def build_values(
         "repo_id": repo_id,
         "template": task,
     }
+    values.update(_episode_values(stats))
+    values.update(_picture_values(meta, env["pixels"]))
+    values.update(_provenance_values(meta))
     values.update(
         {
             "license": license,
-            "size_category": _size_category(stats.frames),
-            "episodes": f"{stats.episodes:,}",
-            "frames": f"{stats.frames:,}",
-            "actions": f"{stats.actions:,}",
-            "train_episodes": f"{len(split['train_episodes']):,}",
-            "valid_episodes": f"{len(split['valid_episodes']):,}",
-            "final_successes": f"{sum(stats.final_success):,} / {stats.episodes:,}",
             "pixels": str(env["pixels"]),
             "workspace_size": f"{env['workspace_size']:g}",
             "num_rotations": str(env["num_rotations"]),
@@ -352,49 +410,13 @@ def build_values(
             "pixelds_version": str(meta.get("pixelds_version", "unknown")),
             "fps": str(info.get("fps", FPS)),
             "frame_dt": f"{1 / info.get('fps', FPS):g}",
-            "features_table": "\n".join(rows),
-            "pictures_note": pictures,
-            "depth_key": depth_key,
-            "depth_unit_note": unit_note,
-            "depth_unit_arg": unit_arg,
-            "depth_item_shape": f"1, {pixels}, {pixels}" if schema >= 2 else f"{pixels}, {pixels}",
-            "depth_pair_shape": f"2, 1, {pixels}, {pixels}" if schema >= 2 else f"2, {pixels}, {pixels}",
-            "length_min": str(int(lengths.min())),
-            "length_mean": f"{lengths.mean():.2f}",
-            "length_max": str(int(lengths.max())),
-            "tau_table": "\n".join(tau_rows),
-            "tau_mean": f"{np.mean(stats.tau_at_reset):.2f}",
-            "optimal_episodes": f"{optimal:,} / {stats.episodes:,}",
-            "data_size": _bytes(stats.data_bytes),
-            "meta_size": _bytes(stats.meta_bytes),
-            "total_size": _bytes(stats.data_bytes + stats.meta_bytes),
-            "data_bytes_per_frame": _bytes(stats.data_bytes / max(stats.frames, 1)),
-            "bytes_per_frame": _bytes((stats.data_bytes + stats.meta_bytes) / max(stats.frames, 1)),
-            "expert_attempts": f"{expert['attempts']:,}",
-            "expert_successes": f"{expert['successes']:,}",
-            "expert_rate": "n/a" if rate is None else f"{100 * rate:.1f}%",
-            "discarded": f"{len(seeds['discarded']):,}",
-            "failed_kept": f"{len(seeds['failed_kept']):,}",
-            "command": command,
-            "command_note": command_note,
+            "features_table": "\n".join(_feature_rows(info, env)),
             "env_table": "\n".join(f"| `{k}` | {_cli_value(v)} |" for k, v in sorted(env.items())),
-            "seed_start": str(seeds["start"]),
-            "seed_stop": str(seeds["stop"]),
-            "seeds_kept": f"{len(seeds['kept']):,}",
-            "dataset_seed_start": f"{ranges['dataset'][0]:,}",
-            "dataset_seed_stop": f"{ranges['dataset'][1]:,}",
-            "eval_seed_start": f"{ranges['evaluation'][0]:,}",
-            "eval_seed_stop": f"{ranges['evaluation'][1]:,}",
-            "split_rule": split["rule"],
-            "valid_modulus": str(split["valid_modulus"]),
-            "valid_remainder": str(split["valid_remainder"]),
-            "digest": meta["digest"]["value"],
-            "digest_algorithm": meta["digest"]["algorithm"],
             "repo_id": shown_repo,
             "repo_note": repo_note,
             "preview_alt": "heightmaps of episode 0 with the expert's actions drawn on them",
             "preview_caption": (
-                f"Episode 0 (seed {seeds['kept'][0] if seeds['kept'] else '?'}): the {frames_of_ep0} stored "
+                f"Episode 0 (seed {kept[0] if kept else '?'}): the {frames_of_ep0} stored "
                 "heightmaps, each with the action taken from it (red: pick, green: place; the bar is "
                 "the gripper's jaw axis)."
             ),
