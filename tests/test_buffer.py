@@ -104,10 +104,24 @@ def test_state_dict_round_trip():
     for _ in range(4):
         buf.add_episode(**_episode(rng))
     other = ReplayBuffer(capacity=30, space=SMALL, seed=0)
-    other.load_state_dict(buf.state_dict())
-    assert len(other) == len(buf) and np.array_equal(other.depth, buf.depth)
+    for _ in range(7):  # restored over: what was here before goes
+        other.add_episode(**_episode(rng))
+    state = buf.state_dict()
+    assert len(state["depth"]) == 12 < 30  # only the written slots: 4 episodes of 3 (no terminal state)
+    other.load_state_dict(state)
+    assert len(other) == len(buf) and np.array_equal(other.depth[:12], buf.depth[:12])
+    assert set(other.sample(64).index) <= set(np.flatnonzero(buf._valid()))  # nothing of the old contents
+    assert all(np.array_equal(other.state_dict()[k], v) for k, v in state.items())
     other.add_episode(**_episode(rng))
     assert len(other) == len(buf) + 3
+
+    whole = {k: v for k, v in vars(buf).items() if isinstance(v, np.ndarray)}  # saved before slots were
+    whole["_counters"] = state["_counters"][:4]
+    older = ReplayBuffer(capacity=30, space=SMALL, seed=0)
+    older.load_state_dict(whole)
+    assert len(older) == len(buf) and np.array_equal(older.depth, buf.depth)
+    with pytest.raises(ValueError, match="capacity 30, expected 40"):
+        ReplayBuffer(capacity=40, space=SMALL, seed=0).load_state_dict(state)
 
 
 @pytest.fixture(scope="module")

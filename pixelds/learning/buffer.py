@@ -257,20 +257,39 @@ class ReplayBuffer:
 
     # ----------------------------------------------------------------- persistence
     def state_dict(self) -> dict[str, np.ndarray]:
-        out = {k: v for k, v in vars(self).items() if isinstance(v, np.ndarray)}
+        """The slots ever written (``_slots``) and the counters: a buffer far from full saves small."""
+        used = np.flatnonzero(self.uid >= 0)
+        out = {k: v[used] for k, v in vars(self).items() if isinstance(v, np.ndarray)}
+        out["_slots"] = used
         out["_counters"] = np.array(
-            [self._next_uid, self._perm_fill, self._ring_pos, int(self._ring_full)], dtype=np.int64
+            [self._next_uid, self._perm_fill, self._ring_pos, int(self._ring_full), self.capacity],
+            dtype=np.int64,
         )
         return out
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
-        for k, v in state.items():
-            if k == "_counters":
-                self._next_uid, self._perm_fill, self._ring_pos, ring_full = (int(x) for x in v)
-                self._ring_full = bool(ring_full)
-            elif k in vars(self) and isinstance(getattr(self, k), np.ndarray):
-                if getattr(self, k).shape != v.shape:
-                    raise ValueError(
-                        f"buffer state {k!r} has shape {v.shape}, expected {getattr(self, k).shape}"
-                    )
+        """Restore a ``state_dict`` (or a whole-array one, saved before slots were) over this buffer."""
+        counters = state["_counters"]
+        if "_slots" in state and int(counters[4]) != self.capacity:
+            raise ValueError(f"buffer state has capacity {int(counters[4])}, expected {self.capacity}")
+        slots = state.get("_slots")
+        arrays = {
+            k: v for k, v in state.items() if k in vars(self) and isinstance(getattr(self, k), np.ndarray)
+        }
+        for k, v in arrays.items():
+            mine = getattr(self, k)
+            want = (len(mine) if slots is None else len(slots), *mine.shape[1:])
+            if v.shape != want:
+                raise ValueError(f"buffer state {k!r} has shape {v.shape}, expected {want}")
+        if slots is not None:  # slots never written there hold nothing here either
+            self.uid.fill(-1)
+            self.has_transition.fill(False)
+            if self.priority is not None:
+                self.priority.fill(0.0)
+        for k, v in arrays.items():
+            if slots is None:
                 setattr(self, k, v.copy())
+            else:
+                getattr(self, k)[slots] = v
+        self._next_uid, self._perm_fill, self._ring_pos, ring_full = (int(x) for x in counters[:4])
+        self._ring_full = bool(ring_full)

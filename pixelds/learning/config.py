@@ -159,7 +159,7 @@ class TrainConfig:
     online: OnlineSection = field(default_factory=OnlineSection)
     eval: EvalSection = field(default_factory=EvalSection)
     checkpoint_every: int = 100  # online episodes between checkpoints
-    save_buffer: bool = False  # include the replay buffer in checkpoints (exact resume; large)
+    save_buffer: bool = False  # the replay buffer's written slots in checkpoints too (a resume keeps them)
     seeds: list[int] = field(default_factory=list)  # for sweeps: repeat the run with these seeds
     variants: list[VariantSection] = field(default_factory=list)  # for sweeps: arms to compare
 
