@@ -11,6 +11,8 @@ command -v "$PY" >/dev/null 2>&1 || PY=python3
 
 if [ ! -x .venv/bin/python ]; then
   echo "== creating .venv with $("$PY" --version)"
+  "$PY" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' ||
+    echo "== note: not 3.11: this installs the lerobot 0.6/0.7 stack and builds pybullet (needs g++), see docs/python312.md; PYTHON=python3.11 picks the tested one"
   "$PY" -m venv .venv
 fi
 # Reinstall only when pyproject.toml changed (the install is editable, so code changes need none) (the first install is ~3 minutes and ~9 GB).
