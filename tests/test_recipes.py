@@ -149,7 +149,7 @@ def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
     png = tmp_path / "curves.png"
     assert main(["plot", str(out), "--out", str(png)]) == 0
     assert png.stat().st_size > 5000
-    table = png.with_suffix(".md").read_text()
+    table = png.with_suffix(".table.md").read_text()
     assert "tiny-a" in table and "tiny-b" in table and "| 2 |" in table
     rows = {line.split("|")[1].strip(): line for line in table.splitlines() if line.startswith("| tiny")}
     assert "(last " in rows["tiny-b"] and "(last " not in rows["tiny-a"]  # b reports its selected network
@@ -157,7 +157,7 @@ def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
     for info in out.glob("b/seed-*/eval_info.json"):
         info.unlink()
     assert main(["plot", str(out), "--out", str(png)]) == 0
-    table = png.with_suffix(".md").read_text()
+    table = png.with_suffix(".table.md").read_text()
     assert "| tiny-b | 0 of 2 finished |" in table and "no final evaluation yet" in table
     assert "nan" not in table and "| tiny-a | 2 |" in table
 

@@ -9,10 +9,14 @@ runs them all through :func:`compute_loss`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 
 from pixelds.learning import losses
+
+if TYPE_CHECKING:
+    from pixelds.learning.networks import PixelQNetwork
 
 
 @dataclass(frozen=True)
@@ -131,8 +135,8 @@ class TensorBatch:
 
 def compute_loss(
     algo: Algorithm,
-    net,
-    target,
+    net: PixelQNetwork,
+    target: PixelQNetwork | None,
     b: TensorBatch,
     gamma: float,
     ce_weight: float = 0.1,

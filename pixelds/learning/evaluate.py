@@ -9,16 +9,20 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
 from pixelds.env.seeds import check_eval_seed_start
 
+if TYPE_CHECKING:
+    from pixelds.learning.networks import PixelQNetwork
+
 Policy = Callable[[dict, dict, object], np.ndarray]  # (obs, info, env) -> action
 
 
-def greedy_policy(net, device: torch.device) -> Policy:
+def greedy_policy(net: PixelQNetwork, device: torch.device) -> Policy:
     from pixelds.learning.policy import states_to_tensors
 
     @torch.no_grad()
@@ -204,7 +208,7 @@ def write_video(frames: list[np.ndarray], path: Path, fps: int = 2) -> None:
 
 @torch.no_grad()
 def evaluate_offline(
-    net, root: Path, split: str, device: torch.device, gamma: float, batch: int = 32
+    net: PixelQNetwork, root: Path, split: str, device: torch.device, gamma: float, batch: int = 32
 ) -> dict:
     """Agreement of the greedy action with the dataset expert's, and Q's error against gamma ** tau*."""
     from pixelds.learning.networks import argmax_actions

@@ -27,14 +27,18 @@ import io
 import json
 import os
 import shutil
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from pixelds.errors import PixeldsError
 from pixelds.typed_config import ConfigError, from_dict, to_dict
+
+if TYPE_CHECKING:
+    from pixelds.learning.config import TrainConfig
 
 # How a run is named or executes, or the sweep around it, not what it computes: a resume may change these
 # (fewer threads on a busy box; a variant renamed, or one added to the recipe since, its own overrides
@@ -128,7 +132,7 @@ class RunDir:
     def checkpoints(self) -> Path:
         return self.root / "checkpoints"
 
-    def belongs_to(self, config) -> bool:
+    def belongs_to(self, config: TrainConfig) -> bool:
         """Whether the stored config.yaml is ``config``, ``EXECUTION_KEYS`` aside (False without one)."""
         if not self.config_path.is_file():
             return False
@@ -136,7 +140,7 @@ class RunDir:
         resolved = yaml.safe_load(yaml.safe_dump(to_dict(config), sort_keys=False))
         return _identity(stored) == _identity(resolved)
 
-    def prepare(self, config, resume: bool) -> None:
+    def prepare(self, config: TrainConfig, resume: bool) -> None:
         """Create the folder for ``config``, or check that it belongs to it when resuming."""
         if self.config_path.is_file():
             if not resume:
@@ -188,7 +192,7 @@ class RunDir:
         path = self.checkpoints / pointer.read_text().strip()
         return path if (path / "state.json").is_file() else None
 
-    def save_checkpoint(self, name: str, write) -> Path:
+    def save_checkpoint(self, name: str, write: Callable[[Path], None]) -> Path:
         """``write(folder)`` fills a temporary folder that then becomes ``checkpoints/name``."""
         self.checkpoints.mkdir(parents=True, exist_ok=True)
         tmp = self.checkpoints / f".tmp-{name}"
@@ -207,7 +211,7 @@ class RunDir:
             shutil.rmtree(stale, ignore_errors=True)
         return final
 
-    def write_json(self, name: str, obj) -> Path:
+    def write_json(self, name: str, obj: Any) -> Path:
         path = self.root / name
         _write_atomic(path, json.dumps(obj, indent=2) + "\n")
         return path

@@ -31,9 +31,9 @@ from pixelds.learning.buffer import ReplayBuffer
 from pixelds.learning.collector import EnvPool
 from pixelds.learning.config import TrainConfig
 from pixelds.learning.datasets import prepare_datasets
-from pixelds.learning.evaluate import expert_policy, greedy_policy, run_episodes
+from pixelds.learning.evaluate import Policy, expert_policy, greedy_policy, run_episodes
 from pixelds.learning.network_source import resolve_network
-from pixelds.learning.networks import build_network, load_weights, save_network
+from pixelds.learning.networks import PixelQNetwork, build_network, load_weights, save_network
 from pixelds.learning.policy import select_actions
 from pixelds.learning.prefill import load_dataset_episodes, prefill, resolve_dataset, selected_episodes
 from pixelds.learning.relayout import relayout_batch
@@ -482,7 +482,9 @@ class Trainer:
             self._checkpoint()
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, net, episodes: int, policy=None, seed_start: int | None = None) -> dict:
+    def evaluate(
+        self, net: PixelQNetwork, episodes: int, policy: Policy | None = None, seed_start: int | None = None
+    ) -> dict:
         """Greedy ``net`` (or ``policy``) on ``episodes`` seeds from ``seed_start`` (default: test seeds)."""
         import pixelds
 
