@@ -123,6 +123,13 @@ def test_state_dict_round_trip():
     with pytest.raises(ValueError, match="capacity 30, expected 40"):
         ReplayBuffer(capacity=40, space=SMALL, seed=0).load_state_dict(state)
 
+    for _ in range(12):  # the ring wrapped: every slot written, saved as it is rather than copied
+        buf.add_episode(**_episode(rng))
+    state = buf.state_dict()
+    assert state["depth"] is buf.depth and len(state["_slots"]) == 30
+    other.load_state_dict(state)
+    assert len(other) == len(buf) and np.array_equal(other.next_slot, buf.next_slot)
+
 
 @pytest.fixture(scope="module")
 def small_dataset(tmp_path_factory):

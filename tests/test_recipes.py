@@ -160,6 +160,13 @@ def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
     table = png.with_suffix(".table.md").read_text()
     assert "| tiny-b | 0 of 2 finished |" in table and "no final evaluation yet" in table
     assert "nan" not in table and "| tiny-a | 2 |" in table
+    data["name"] = "tinier"  # a renamed recipe: the same runs, labelled as the recipe is now
+    recipe.write_text(yaml.safe_dump(data))
+    assert main(["sweep", str(recipe), "--out", str(out), "--variants", "a"]) == 0
+    assert "2 finished runs take the recipe's current run names" in capsys.readouterr().out
+    assert main(["plot", str(out), "--out", str(png)]) == 0
+    table = png.with_suffix(".table.md").read_text()
+    assert "| tinier-a | 2 |" in table and "tiny-a" not in table
 
 
 def test_stopping_a_sweep_stops_its_runs(tmp_path):

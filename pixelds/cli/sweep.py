@@ -79,6 +79,9 @@ def run(args: argparse.Namespace) -> int:
             + (f" (and {len(stale) - 1} more)" if len(stale) > 1 else "")
             + "; choose another --out or move them away"
         )
+    relabelled = sum(RunDir(r.out).relabel(r.config.name) for r in runs if _status(r.out) == "done")
+    if relabelled:
+        print(f"{relabelled} finished runs take the recipe's current run names")
     todo = [r for r in runs if _status(r.out) != "done"]
     print(f"{len(runs)} runs ({len(runs) - len(todo)} already done) -> {out_root}")
     # Datasets shared by several runs are made once, here, rather than raced for by the runs.

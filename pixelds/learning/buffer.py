@@ -259,7 +259,8 @@ class ReplayBuffer:
     def state_dict(self) -> dict[str, np.ndarray]:
         """The slots ever written (``_slots``) and the counters: a buffer far from full saves small."""
         used = np.flatnonzero(self.uid >= 0)
-        out = {k: v[used] for k, v in vars(self).items() if isinstance(v, np.ndarray)}
+        full = len(used) == self.capacity  # then the arrays as they are, not a copy the size of the buffer
+        out = {k: v if full else v[used] for k, v in vars(self).items() if isinstance(v, np.ndarray)}
         out["_slots"] = used
         out["_counters"] = np.array(
             [self._next_uid, self._perm_fill, self._ring_pos, int(self._ring_full), self.capacity],

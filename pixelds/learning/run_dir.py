@@ -4,7 +4,7 @@
 
     RUN/
       .lock                  held by the process training in RUN: a second one is refused
-      config.yaml            the resolved training config; a resume must match it (except threads)
+      config.yaml            the resolved training config; a resume must match it (name, threads aside)
       metrics.csv            one row per online episode (and per logging interval of pretraining)
       eval_info.json         final held-out evaluation
       checkpoints/LATEST     name of the newest complete checkpoint
@@ -147,11 +147,22 @@ class RunDir:
                 raise PixeldsError(f"run folder {self.root} already exists; pass --resume or choose another")
             if not self.belongs_to(config):
                 raise PixeldsError(f"run folder {self.root} belongs to another config; choose another folder")
+            self.relabel(config.name)
             return
         if self.root.exists() and any(q.name != ".lock" for q in self.root.iterdir()):
             raise PixeldsError(f"{self.root} is not empty and is not a pixelds run folder")
         self.root.mkdir(parents=True, exist_ok=True)
         _write_atomic(self.config_path, yaml.safe_dump(to_dict(config), sort_keys=False))
+
+    def relabel(self, name: str) -> bool:
+        """Give the stored config the recipe's run name (a variant or recipe renamed since), so that
+        plots label and group the run as its recipe does now. Returns whether it changed."""
+        stored = yaml.safe_load(self.config_path.read_text())
+        if stored.get("name") == name:
+            return False
+        stored["name"] = name
+        _write_atomic(self.config_path, yaml.safe_dump(stored, sort_keys=False))
+        return True
 
     # ------------------------------------------------------------------ metrics
     def append_metrics(self, row: dict) -> None:

@@ -1,4 +1,4 @@
-name: demos-house_building_4-demos_50_relayout
+name: demos-house_building_4-demos_50
 seed: 2
 device: cpu
 threads: 1
