@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -512,3 +513,85 @@ def test_online_learning_rate_anneals_to_lr_end_over_the_online_episodes(dataset
     assert {e for e, _ in seen} >= {0, 1, 2, 3}
     with pytest.raises(ConfigError, match="online.lr_end"):
         from_dict(TrainConfig, _cfg(dataset, **{"online.lr_end": -1e-4}))
+
+
+def _damaged_cfg(dataset: Path) -> TrainConfig:
+    return from_dict(TrainConfig, _cfg(dataset, **{
+        "algo.name": "dqn_guided", "pretrain.updates": 4, "online.episodes": 3, "online.workers": 0,
+        "eval.final_episodes": 1, "checkpoint_every": 1}))  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def killed_after_episode_2(dataset, tmp_path_factory) -> Path:
+    """A run killed right after its checkpoint at online episode 2 (the one before: episode 1)."""
+    from pixelds.learning.run_dir import RunDir
+
+    run = tmp_path_factory.mktemp("killed") / "run"
+    real_save = RunDir.save_checkpoint
+
+    def save_then_die(self, name, write):
+        folder = real_save(self, name, write)
+        if name.endswith("-0000002"):
+            raise KeyboardInterrupt
+        return folder
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(RunDir, "save_checkpoint", save_then_die)
+        with pytest.raises(KeyboardInterrupt):
+            train(_damaged_cfg(dataset), run, progress=False)
+    return run
+
+
+@pytest.mark.parametrize(
+    ("damage", "says"),
+    [
+        ("network/model.safetensors:truncate", "network: "),
+        ("optim.pt:truncate", "optim.pt: "),
+        ("target/config.json:delete", "target/config.json is missing"),
+    ],
+    ids=["truncated-weights", "truncated-optimiser", "missing-file"],
+)
+def test_a_damaged_latest_checkpoint_is_passed_over_and_the_run_resumes_and_finishes(
+    dataset, killed_after_episode_2, tmp_path, capsys, damage, says
+):
+    import csv
+
+    run = tmp_path / "run"
+    shutil.copytree(killed_after_episode_2, run)
+    latest = run / "checkpoints" / (run / "checkpoints/LATEST").read_text().strip()
+    assert latest.name.endswith("-0000002")
+    where, how = damage.split(":")
+    if how == "truncate":
+        data = (latest / where).read_bytes()
+        (latest / where).write_bytes(data[: len(data) // 2])
+    else:
+        (latest / where).unlink()
+    capsys.readouterr()
+
+    result = train(_damaged_cfg(dataset), run, resume=True, progress=False)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"checkpoint {latest.name} is damaged ({says}" in err[0], err
+    assert err[0].endswith("-0000001")  # resumed from the checkpoint after episode 1
+    assert result["resumed"] is True and result["state"]["episode"] == 3
+    rows = csv.DictReader((run / "metrics.csv").open())
+    assert [int(r["episode"]) for r in rows if r["phase"] == "online"] == [1, 2, 3]  # 2 again, once
+    assert (run / "checkpoints/damaged" / latest.name).is_dir()  # set aside, not deleted
+
+
+def test_eval_falls_back_past_a_damaged_checkpoint_and_refuses_when_none_is_intact(dataset, tmp_path, capsys):
+    from pixelds.learning.run_dir import find_network
+
+    cfg = from_dict(TrainConfig, _cfg(dataset, **{
+        "algo.name": "dagger", "pretrain.updates": 2, "online.episodes": 2, "online.workers": 0,
+        "eval.final_episodes": 1, "checkpoint_every": 1}))  # fmt: skip
+    run = tmp_path / "run"
+    train(cfg, run, progress=False)
+    ckpts = sorted((run / "checkpoints").glob("ckpt-*"))
+    assert len(ckpts) == 2
+    (ckpts[1] / "network/model.safetensors").write_bytes(b"")
+    capsys.readouterr()
+    assert find_network(run) == ckpts[0] / "network"
+    assert "is damaged" in capsys.readouterr().err
+    (ckpts[0] / "optim.pt").unlink()
+    with pytest.raises(PixeldsError, match="no intact checkpoint"):
+        find_network(run)

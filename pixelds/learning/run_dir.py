@@ -14,9 +14,11 @@
         optim.pt             optimizer and RNG states
         state.json           counters (phase, episode, env steps, updates, next seed)
         buffer.npz           replay buffer (only with save_buffer: true)
+      checkpoints/damaged/   checkpoints a resume passed over because a file in them did not read
 
 A checkpoint is written to a temporary folder and renamed, and LATEST is replaced atomically, so a
-kill leaves the previous checkpoint usable.
+kill leaves the previous checkpoint usable. A checkpoint damaged afterwards (truncated, a file gone)
+is passed over for the one before it, with one line on stderr, by resume and eval alike.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import io
 import json
 import os
 import shutil
+import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -196,12 +199,49 @@ class RunDir:
         _write_atomic(self.metrics_path, buf.getvalue())
 
     # ------------------------------------------------------------------ checkpoints
-    def latest_checkpoint(self) -> Path | None:
+    def latest_checkpoint(self, require: tuple[str, ...] = ("network",)) -> Path | None:
+        """The newest checkpoint whose files all read (None if there is none yet).
+
+        A damaged one (a truncated or missing file, after a full disk or a copy cut short) is passed
+        over for the one before it, with one line on stderr; ``require`` names the network folders the
+        caller cannot do without. When checkpoints exist but none is intact, that is an error.
+        """
+        candidates = self._checkpoint_folders()
+        skipped: list[str] = []
+        for folder in candidates:
+            problem = checkpoint_problem(folder, require)
+            if problem is None:
+                if skipped:
+                    note(f"{self.root}: {'; '.join(skipped)}; using {folder.name}")
+                return folder
+            skipped.append(f"checkpoint {folder.name} is damaged ({problem})")
+        if skipped:
+            raise PixeldsError(
+                f"{self.root}: no intact checkpoint ({'; '.join(skipped)}); "
+                "move checkpoints/ away to start over"
+            )
+        return None
+
+    def _checkpoint_folders(self) -> list[Path]:
+        """Complete checkpoint folders, the one LATEST names first, then the rest newest first."""
+        if not self.checkpoints.is_dir():
+            return []
+        done = sorted(
+            (p for p in self.checkpoints.iterdir() if p.is_dir() and p.name.startswith("ckpt-")), reverse=True
+        )
         pointer = self.checkpoints / "LATEST"
-        if not pointer.is_file():
-            return None
-        path = self.checkpoints / pointer.read_text().strip()
-        return path if (path / "state.json").is_file() else None
+        latest = pointer.read_text().strip() if pointer.is_file() else None
+        return sorted(done, key=lambda p: p.name != latest)  # stable: the rest stay newest first
+
+    def set_aside_after(self, checkpoint: Path) -> None:
+        """Move the checkpoints newer than ``checkpoint`` (damaged ones a resume passed over) to
+        ``checkpoints/damaged/``, so that new checkpoints never compete with them."""
+        for folder in self._checkpoint_folders():
+            if folder.name > checkpoint.name:
+                aside = self.checkpoints / "damaged" / folder.name
+                aside.parent.mkdir(exist_ok=True)
+                shutil.rmtree(aside, ignore_errors=True)
+                os.replace(folder, aside)
 
     def save_checkpoint(self, name: str, write: Callable[[Path], None]) -> Path:
         """``write(folder)`` fills a temporary folder that then becomes ``checkpoints/name``."""
@@ -241,6 +281,58 @@ def find_network(path: str | Path) -> Path:
     if latest is not None:
         return latest / "best" if (latest / "best/config.json").is_file() else latest / "network"
     raise ValueError(f"{path}: no network checkpoint here (expected config.json + model.safetensors)")
+
+
+def checkpoint_problem(folder: Path, require: tuple[str, ...] = ("network",)) -> str | None:
+    """Why ``folder`` cannot be resumed from or evaluated (one phrase), or None when every file reads.
+
+    Reads what a truncation breaks: JSON in full, the safetensors header (it must cover the whole
+    file), the zip directory of ``optim.pt`` and ``buffer.npz``; the weights themselves are not loaded.
+    """
+    import zipfile
+
+    from safetensors import safe_open
+
+    try:
+        json.loads((folder / "state.json").read_text())
+    except FileNotFoundError:
+        return "state.json is missing"
+    except (OSError, ValueError) as exc:
+        return f"state.json: {_first_line(exc)}"
+    for part in ("network", "target", "best"):
+        sub = folder / part
+        if part not in require and not sub.exists():
+            continue
+        for name in ("config.json", "model.safetensors"):
+            if not (sub / name).is_file():
+                return f"{part}/{name} is missing"
+        try:
+            json.loads((sub / "config.json").read_text())
+            with safe_open(str(sub / "model.safetensors"), "pt") as f:
+                f.keys()
+        except Exception as exc:  # safetensors raises its own error type
+            return f"{part}: {_first_line(exc)}"
+    for name, needed in (("optim.pt", True), ("buffer.npz", False)):
+        path = folder / name
+        if not path.is_file():
+            if needed:
+                return f"{name} is missing"
+            continue
+        try:
+            zipfile.ZipFile(path).close()  # torch.save writes a zip archive too
+        except (OSError, zipfile.BadZipFile) as exc:
+            return f"{name}: {_first_line(exc)}"
+    return None
+
+
+def note(message: str) -> None:
+    """One line on stderr about something the run worked around."""
+    print(f"pixelds: {message}", file=sys.stderr, flush=True)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _fmt(v) -> str:

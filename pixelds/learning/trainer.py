@@ -249,9 +249,12 @@ class Trainer:
 
     def _restore(self) -> bool:
         net, target, opt, buf = self.net, self.target, self.opt, self.buf
-        ckpt = self.run.latest_checkpoint()
+        ckpt = self.run.latest_checkpoint(
+            require=("network", "target") if target is not None else ("network",)
+        )
         if ckpt is None:
             return False
+        self.run.set_aside_after(ckpt)
         load_weights(net, ckpt / "network")
         if target is not None and (ckpt / "target").exists():
             load_weights(target, ckpt / "target")
