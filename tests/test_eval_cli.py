@@ -69,3 +69,50 @@ def test_offline_eval_against_the_dataset_split(trained, tmp_path):
 def test_eval_of_a_missing_checkpoint_is_one_line(tmp_path, capsys):
     assert main(["eval", str(tmp_path), "--task", "block_stacking"]) == 1
     assert "no network checkpoint" in capsys.readouterr().err
+
+
+def test_eval_without_out_writes_into_the_run_folder_or_here(trained, tmp_path, monkeypatch, capsys):
+    import shutil
+
+    src, data = trained
+    run = tmp_path / "run"
+    shutil.copytree(src, run)  # the shared run folder stays as the other tests found it
+    own = (run / "eval_info.json").read_text()
+    assert main(["eval", str(run), "--episodes", "1", "--no-reference"]) == 0
+    written = run / "eval_block_stacking_seeds_1000000000-1000000000.json"
+    assert json.loads(written.read_text())["n_episodes"] == 1
+    assert capsys.readouterr().out.strip().splitlines()[-1] == f"wrote {written.resolve()}"
+    assert (run / "eval_info.json").read_text() == own  # the training's own evaluation is untouched
+
+    ckpt = next((run / "checkpoints").glob("ckpt-*"))
+    assert main(["eval", str(ckpt), "--dataset", str(data), "--split", "train"]) == 0
+    assert (run / f"eval_{ckpt.name}_offline_{data.name}_train.json").is_file()
+
+    # A folder outside any run (here a copied network folder): the current folder, named after it.
+    here = tmp_path / "here"
+    here.mkdir()
+    shutil.copytree(ckpt / "network", tmp_path / "net")
+    monkeypatch.chdir(here)
+    assert main(["eval", str(tmp_path / "net"), "--episodes", "1", "--no-reference"]) == 0
+    assert [p.name for p in here.iterdir()] == ["eval_net_block_stacking_seeds_1000000000-1000000000.json"]
+    assert (
+        "wrote " + str(here / "eval_net_block_stacking_seeds_1000000000-1000000000.json")
+        in capsys.readouterr().out
+    )
+
+    # --out naming a folder: the default name inside it.
+    (tmp_path / "evals").mkdir()
+    assert (
+        main(["eval", str(run), "--episodes", "1", "--no-reference", "--out", str(tmp_path / "evals")]) == 0
+    )
+    assert (tmp_path / "evals" / written.name).is_file()
+
+
+def test_eval_of_a_hub_id_writes_here_by_default(tmp_path, monkeypatch):
+    from pixelds.cli.eval import output_path
+
+    monkeypatch.chdir(tmp_path)
+    what = "house_building_2_seeds_1000000000-1000000099"
+    assert output_path("you/hb2", None, what, None) == tmp_path / f"eval_you--hb2_{what}.json"
+    assert output_path("you/hb2", "v1", what, None) == tmp_path / f"eval_you--hb2@v1_{what}.json"
+    assert output_path("you/hb2", None, what, "a/b.json") == Path("a/b.json")

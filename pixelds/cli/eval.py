@@ -1,11 +1,19 @@
 """Evaluate a trained network: the greedy policy on held-out seeds (never dataset or training seeds),
 with the expert and a random policy on the same seeds for reference; or, with --dataset, offline
-agreement with a dataset's expert on its held-out split. Writes eval_info.json."""
+agreement with a dataset's expert on its held-out split.
+
+The results go, as JSON, to --out; without it, into the run folder evaluated (or the run a checkpoint
+given lies in), as RUN/eval_<task>_seeds_<first>-<last>.json, or RUN/eval_offline_<dataset>_<split>.json
+with --dataset (a checkpoint's name comes first: RUN/eval_ckpt-<updates>-<episode>_...), so the
+training's own eval_info.json is never overwritten; for a Hub model id or a folder outside any run,
+into the current folder as eval_<name>_<...>.json (a Hub id's / written as --). The path written is
+printed."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 from pathlib import Path
 
 from pixelds.env.seeds import EVAL_SEED_START
@@ -21,7 +29,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--revision", default=None, help="Hub model: branch, tag or commit (default: main; not for folders)"
     )
     p.add_argument("--task", default=None, help="task (default: the one the network was trained on)")
-    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument(
+        "--episodes", type=int, default=100, help="held-out episodes, one per seed (default: %(default)s)"
+    )
     p.add_argument(
         "--seed-start", type=int, default=EVAL_SEED_START, help="first held-out seed (default: %(default)s)"
     )
@@ -32,17 +42,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--split", default="valid", choices=["train", "valid"], help="offline split (default: valid)"
     )
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--gamma", type=float, default=0.5)
+    p.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:N or auto (default: cpu)")
+    p.add_argument(
+        "--gamma",
+        type=float,
+        default=0.5,
+        help="discount of the reported return, and of the value target gamma ** tau* offline "
+        "(default: %(default)s)",
+    )
     p.add_argument(
         "--failures",
         action="store_true",
         help="classify the policy's failed episodes by their first step that made no progress",
     )
     p.add_argument("--no-reference", action="store_true", help="skip the expert and random reference runs")
-    p.add_argument("--config", nargs="*", default=None, metavar="KEY=VALUE", help="environment options")
     p.add_argument(
-        "--out", default="eval_info.json", help="where to write the results (default: %(default)s)"
+        "--config",
+        nargs="*",
+        default=None,
+        metavar="KEY=VALUE",
+        help="environment options, in place of the ones the network was trained with (the default)",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        help="JSON file to write the results to, or a folder to write the default name into (default: "
+        "RUN/eval_<task>_seeds_<first>-<last>.json for a run folder, ./eval_<name>_... for a Hub id or "
+        "another folder)",
     )
 
 
@@ -121,6 +147,52 @@ def run(args: argparse.Namespace) -> int:
             seed_start=args.seed_start,
             **{k: out["policy"][k] for k in ("pc_success", "avg_sum_reward", "n_episodes")},
         )
-    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    what = (
+        f"offline_{Path(args.dataset).resolve().name}_{args.split}"
+        if args.dataset
+        else f"{out['task']}_seeds_{args.seed_start}-{args.seed_start + args.episodes - 1}"
+    )
+    path = output_path(args.checkpoint, args.revision, what, args.out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(out, indent=2) + "\n")
+    print(f"wrote {path}")
     return 0
+
+
+def _is_run(folder: Path) -> bool:
+    return (folder / "config.yaml").is_file() and (folder / "checkpoints").is_dir()
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._@-]+", "-", name).strip("-") or "network"
+
+
+def output_path(source: str, revision: str | None, what: str, out: str | None) -> Path:
+    """Where ``pixelds eval SOURCE`` writes its JSON; ``what`` names the evaluation (task and seeds, or
+    offline dataset and split).
+
+    ``out``, when given, is the file (or a folder to put the default name in). Otherwise: inside the
+    run folder that ``source`` is or lies in, ``eval_[CHECKPOINT_]WHAT.json``; for a Hub id or a
+    folder outside any run, ``./eval_NAME_WHAT.json`` in the current folder (NAME: the folder's name,
+    or the id with ``/`` as ``--``).
+    """
+    if out is not None:
+        path = Path(out).expanduser()
+        if not path.is_dir():
+            return path
+        folder = path
+    else:
+        folder = None
+    local = Path(source).expanduser()
+    if local.exists():
+        local = local.resolve()
+        root = next((p for p in (local, *local.parents)[:4] if _is_run(p)), None)
+        if root is not None:
+            inside = [part for part in local.relative_to(root).parts if part != "checkpoints"]
+            name = f"eval_{_safe('-'.join(inside))}_{what}.json" if inside else f"eval_{what}.json"
+            return (folder or root) / name
+        name = f"eval_{_safe(local.name)}_{what}.json"
+    else:
+        hub = str(source).replace("/", "--") + (f"@{revision}" if revision else "")
+        name = f"eval_{_safe(hub)}_{what}.json"
+    return (folder or Path.cwd()) / name

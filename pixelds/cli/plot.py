@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "training loss against updates (default for runs with no online phase), or the "
                         "success on the selection seeds against updates")  # fmt: skip
     p.add_argument("--window", type=int, default=100, help="moving window for --metric train (default: 100)")
-    p.add_argument("--title", default="")
+    p.add_argument("--title", default="", help="title over the plot (default: none)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -15,12 +15,19 @@ from pixelds.errors import PixeldsError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("recipe")
-    p.add_argument("overrides", nargs="*", metavar="KEY.PATH=VALUE")
+    p.add_argument("recipe", help="YAML recipe file, or a packaged recipe's name (pixelds recipes)")
+    p.add_argument(
+        "overrides", nargs="*", metavar="KEY.PATH=VALUE", help="recipe overrides, applied to every run"
+    )
     p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: the recipe's seeds)")
     p.add_argument("--variants", nargs="*", default=None, help="only these variants")
     p.add_argument("--parallel", type=int, default=1, help="runs at a time on this machine (default: 1)")
-    p.add_argument("--backend", choices=["local", "ray"], default="local")
+    p.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        default="local",
+        help="local: --parallel training processes here; ray: one Ray task per run (default: %(default)s)",
+    )
     p.add_argument("--address", default=None, help="Ray cluster address (run folders on a shared filesystem)")
     p.add_argument("--out", default=None, help="sweep folder (default: runs/RECIPE_NAME)")
 
