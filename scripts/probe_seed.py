@@ -7,7 +7,8 @@ pick Q map's spread and the value range it spans, and for every decoder level of
 share of its pre-activations above zero (a level at 0% is switched off: no gradient passes it).
 
     .venv/bin/python scripts/probe_seed.py --seed 1 --algo adet_qstar --lr 3e-4 --temperature 0.1
-    .venv/bin/python scripts/probe_seed.py --seed 1 --v1-activations     # the format-1 network
+
+The format-1 network's arm of results/seed_check/probe_seed1.md runs at git tag v0.1.0 (``--v1-activations``).
 """
 
 from __future__ import annotations
@@ -43,7 +44,6 @@ def main() -> int:
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--ce-weight", type=float, default=0.1)
     p.add_argument("--temperature", type=float, default=1.0)
-    p.add_argument("--v1-activations", action="store_true", help="the format-1 equi_unet")
     p.add_argument(
         "--zero-head", action="store_true", help="a candidate fix: start both Q heads at zero (equi_unet)"
     )
@@ -54,7 +54,7 @@ def main() -> int:
     p.add_argument("--json", default=None, help="append the rows as one JSON line here")
     args = p.parse_args()
     torch.set_num_threads(1)
-    network = {"arch": args.arch, **({"v1_activations": True} if args.v1_activations else {})}
+    network = {"arch": args.arch}
     dataset = Path(args.datasets) / f"seedcheck_{args.task}_{args.episodes}"
     cfg = from_dict(
         TrainConfig,

@@ -1,6 +1,6 @@
-"""The two storage schemas: datasets now store the pictures as LeRobot depth-map images (schema 2), and
-a dataset written before, with 2-D arrays (schema 1; ``tests/data/dataset_schema1``, written by pixelds
-at commit 08a4df0), still reads into the very same frames everywhere pixelds reads one."""
+"""One storage format: datasets store the pictures as LeRobot depth-map images (``pixelds-dataset/2``),
+and a dataset of the schema before it (``pixelds-dataset/1``: 2-D float32 arrays, read by git tag
+v0.1.0) is refused in one line wherever pixelds opens it."""
 
 from __future__ import annotations
 
@@ -8,27 +8,45 @@ import json
 import shutil
 from pathlib import Path
 
-import h5py
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 
-from pixelds.data.cards.card import card_values
-from pixelds.data.features import episode_digest
+from pixelds.cli.main import main
+from pixelds.data.cards.card import card_values, write_card
+from pixelds.data.features import DEPTH_MAPS
 from pixelds.data.generate import generate
 from pixelds.data.hdf5_export import export_hdf5
-from pixelds.data.reading import read_episode
-from pixelds.data.spec import GenerationSpec
-from pixelds.data.validation import validate
+from pixelds.data.hub import push_dataset
+from pixelds.data.reading import decode_depth_maps
+from pixelds.data.spec import GenerationSpec, format_error
+from pixelds.data.validation import format_report, validate
 from pixelds.errors import PixeldsError
 from pixelds.learning.prefill import load_dataset_episodes
 from pixelds.viz.view import episode_page
 
-OLD = Path(__file__).parent / "data" / "dataset_schema1"
-SPEC = GenerationSpec(task="block_stacking", env={"num_cubes": 2}, seed_start=7)  # what OLD holds
+SPEC = GenerationSpec(task="block_stacking", env={"num_cubes": 2}, seed_start=7)
+# The combined digest pixelds 0.1.0 recorded for SPEC's 3 episodes stored in schema 1: the digest is
+# over the in-memory frames, so regenerating a schema-1 dataset gives back its digests.
+SCHEMA_1_DIGEST = "b70c7a9a47342f6c783419888268302791c63ca0c26a1db8e9ad9bc87f535d1f"
+OLD_FORMAT = "pixelds-dataset/1"
 
 
 def _json(path: Path) -> dict:
     return json.loads(path.read_text())
+
+
+def _write_json(path: Path, obj: dict) -> None:
+    path.write_text(json.dumps(obj, indent=2))
+
+
+def refusal(root: Path) -> str:
+    return (
+        f"{root}: dataset format pixelds-dataset/1 (schema 1, written by pixelds 0.1.0 or earlier); this "
+        "pixelds reads pixelds-dataset/2: regenerate it with pixelds generate (the same seeds give the "
+        "same content digests) or read it with git tag v0.1.0"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -38,12 +56,30 @@ def new(tmp_path_factory) -> Path:
     return root
 
 
-def test_the_fixture_is_schema_1_and_still_passes_validation():
-    assert _json(OLD / "meta/pixelds.json")["format"] == "pixelds-dataset/1"
-    assert "observation.depth" in _json(OLD / "meta/info.json")["features"]
-    report = validate(OLD)
-    assert report.ok, [c.message for c in report.checks if c.status != "PASS"]
-    assert "2-D arrays (schema 1)" in report.check("schema").message
+@pytest.fixture(scope="module")
+def old(new, tmp_path_factory) -> Path:
+    """``new`` as pixelds 0.1.0 stored it: format 1 in pixelds.json, and the pictures as 2-D float32
+    arrays under their in-memory names in info.json and the data files."""
+    root = tmp_path_factory.mktemp("schema1") / "ds"
+    shutil.copytree(new, root)
+    meta = _json(root / "meta/pixelds.json")
+    meta["format"] = meta["generation"]["format"] = OLD_FORMAT
+    _write_json(root / "meta/pixelds.json", meta)
+    info = _json(root / "meta/info.json")
+    for held, stored in DEPTH_MAPS.items():
+        side = info["features"].pop(stored)["shape"][0]
+        info["features"][held] = {"dtype": "float32", "shape": [side, side], "names": ["row", "col"]}
+    _write_json(root / "meta/info.json", info)
+    for path in sorted((root / "data").glob("chunk-*/file-*.parquet")):
+        table = pq.read_table(path)
+        for held, stored in DEPTH_MAPS.items():
+            side = info["features"][held]["shape"][0]
+            arrays = decode_depth_maps(table.column(stored), (side, side))
+            column = pa.array([a.tolist() for a in arrays], pa.list_(pa.list_(pa.float32())))
+            i = table.schema.get_field_index(stored)
+            table = table.set_column(i, held, column)
+        pq.write_table(table, path)
+    return root
 
 
 def test_new_datasets_store_depth_map_images(new):
@@ -56,37 +92,57 @@ def test_new_datasets_store_depth_map_images(new):
     assert report.ok and "depth-map images" in report.check("schema").message
 
 
-def test_same_seeds_give_the_same_recorded_digests_in_both_schemas(new):
-    """The digests recorded at generation are over the in-memory frames, so they name the content, not
-    its storage (that the stored frames read back to them is checked by the next test and validate)."""
-    old_meta, new_meta = _json(OLD / "meta/pixelds.json"), _json(new / "meta/pixelds.json")
-    assert old_meta["seeds"]["kept"] == new_meta["seeds"]["kept"]
-    assert old_meta["digest"] == new_meta["digest"]
+def test_the_same_seeds_give_the_digests_schema_1_recorded(new):
+    meta = _json(new / "meta/pixelds.json")
+    assert meta["format"] == "pixelds-dataset/2" and meta["seeds"]["kept"] == [7, 8, 9]
+    assert meta["digest"]["value"] == SCHEMA_1_DIGEST
 
 
-def test_every_reader_gives_the_same_frames_from_either_schema(new, tmp_path):
-    info_old, info_new = _json(OLD / "meta/info.json"), _json(new / "meta/info.json")
-    for ep in range(3):
-        a, b = read_episode(OLD, info_old, ep), read_episode(new, info_new, ep)
-        assert a.keys() == b.keys() and episode_digest(a) == episode_digest(b)
-        assert a["observation.depth"].shape[1:] == (90, 90) and a["observation.depth"].max() > 0.01
-    # the replay-buffer fill
-    old_eps, new_eps = load_dataset_episodes(OLD), load_dataset_episodes(new)
-    for field in ("depth", "in_hand", "action", "tau", "is_last"):
-        assert np.array_equal(getattr(old_eps, field), getattr(new_eps, field)), field
-    # the card and the episode viewer
-    old_card, new_card = card_values(OLD), card_values(new)
-    assert "2-D float32 arrays (schema 1)" in old_card["pictures_note"] and old_card["depth_unit_arg"] == ""
-    assert (old_card["depth_key"], old_card["depth_item_shape"]) == ("observation.depth", "90, 90")
-    assert (new_card["depth_key"], new_card["depth_item_shape"]) == ("observation.images.depth", "1, 90, 90")
-    assert episode_page(OLD, 1).count("<img") == episode_page(new, 1).count("<img") > 0
-    # the HDF5 export
-    export_hdf5(OLD, tmp_path / "old.hdf5")
-    export_hdf5(new, tmp_path / "new.hdf5")
-    with h5py.File(tmp_path / "old.hdf5") as f, h5py.File(tmp_path / "new.hdf5") as g:
-        for ep in f["data"]:
-            for key in ("obs/depth", "obs/in_hand", "next_obs/depth", "actions"):
-                assert np.array_equal(f[f"data/{ep}/{key}"][()], g[f"data/{ep}/{key}"][()])
+def test_validate_reports_a_schema_1_dataset_as_a_failed_check(old, capsys):
+    report = validate(old)
+    structure = report.check("structure")
+    assert structure.status == "FAIL" and structure.message == refusal(old)
+    assert all(c.status == "SKIP" for c in report.checks if c.name != "structure")
+    assert refusal(old) in format_report(report).splitlines()[1]
+    assert main(["validate", str(old)]) == 1
+    out = capsys.readouterr().out
+    assert f"FAIL  structure    {refusal(old)}" in out.splitlines() and "INVALID: 1 failed" in out
+
+
+def test_every_other_reader_refuses_a_schema_1_dataset_in_one_line(old, tmp_path, capsys):
+    before = {p: p.read_bytes() for p in old.rglob("*") if p.is_file() and ".pixelds" not in p.parts}
+    readers = {
+        "card": lambda: card_values(old),
+        "write card": lambda: write_card(old, tmp_path / "README.md"),
+        "export-hdf5": lambda: export_hdf5(old, tmp_path / "old.hdf5"),
+        "push": lambda: push_dataset(old, "someone/old", dry_run=True),
+        "view": lambda: episode_page(old, 0),
+        "generate --resume": lambda: generate(SPEC, 5, old, workers=1, resume=True, progress=False),
+    }
+    for name, read in readers.items():
+        with pytest.raises(PixeldsError) as exc:
+            read()
+        assert str(exc.value) == refusal(old), name
+    assert main(["export-hdf5", str(old), str(tmp_path / "cli.hdf5")]) == 1
+    assert capsys.readouterr().err == f"pixelds export-hdf5: error: {refusal(old)}\n"
+    assert not (tmp_path / "README.md").exists() and not list(tmp_path.glob("*.hdf5"))
+    # pre-fill reads the data files without pixelds.json's format: the schema-1 columns give the line
+    with pytest.raises(PixeldsError) as exc:
+        load_dataset_episodes(old)
+    assert str(exc.value) == (
+        "a data file storing 'observation.depth' as a 2-D array: " + refusal(old).split(": ", 1)[1]
+    )
+    after = {p: p.read_bytes() for p in old.rglob("*") if p.is_file() and ".pixelds" not in p.parts}
+    assert after == before  # nothing was changed
+
+
+@pytest.mark.parametrize("fmt", ["pixelds-dataset/3", None])
+def test_an_unknown_format_is_refused_too(fmt):
+    meta = {} if fmt is None else {"format": fmt}
+    assert format_error(meta, "DIR") == (
+        f"DIR: dataset format {fmt!r} is not one pixelds writes; this pixelds reads pixelds-dataset/2"
+    )
+    assert format_error({"format": "pixelds-dataset/2"}, "DIR") is None
 
 
 def test_depth_map_statistics_are_over_pixels_in_metres(new):
@@ -95,17 +151,6 @@ def test_depth_map_statistics_are_over_pixels_in_metres(new):
     assert np.asarray(stats["min"]).shape == (1, 1, 1)  # one channel, as lerobot's image statistics
     assert np.isclose(np.asarray(stats["max"]).item(), depth.max(), atol=1e-6)
     assert np.isclose(np.asarray(stats["mean"]).item(), depth.mean(), atol=1e-6)
-
-
-def test_resuming_a_schema_1_dataset_is_refused_in_one_line(tmp_path):
-    copy = tmp_path / "old"
-    shutil.copytree(OLD, copy)
-    with pytest.raises(
-        PixeldsError, match="older storage pixelds-dataset/1.*generate into a new folder"
-    ) as exc:
-        generate(SPEC, 5, copy, workers=1, resume=True, progress=False)
-    assert "\n" not in str(exc.value)
-    assert validate(copy).ok  # nothing was changed
 
 
 def test_validation_catches_a_lerobot_that_rescales_the_heights(new, monkeypatch):

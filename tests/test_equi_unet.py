@@ -50,13 +50,11 @@ def test_quarter_turn_rotates_the_q_map_and_shifts_rotations_by_half(net, holdin
     assert q.std() > 1e-4  # not a constant map
 
 
-@pytest.mark.parametrize("v1", [True, False], ids=["format-1", "current"])
-def test_a_film_shift_that_switches_a_level_off_flattens_the_map_only_before_the_activation(v1):
-    """A FiLM shift below every pre-activation of the top decoder level: applied before the ReLU
-    (format 1) the level outputs zeros, the pick Q map is flat and no gradient comes back; applied after
-    the activation (the design) the map keeps its detail and its gradient."""
+def test_a_film_shift_below_every_pre_activation_leaves_the_map_its_detail_and_gradient():
+    """FiLM comes after the activation: a shift that would switch a whole decoder level off before it
+    (the map flat, no gradient back) leaves the map its detail and its gradient."""
     torch.manual_seed(0)
-    model = build_network(network_config(arch="equi_unet", pixels=32, num_rotations=4, v1_activations=v1))
+    model = build_network(network_config(arch="equi_unet", pixels=32, num_rotations=4))
     depth, in_hand = scene(2, 32)
     hold = torch.zeros(2, dtype=torch.long)
     pick = model.pick
@@ -69,10 +67,7 @@ def test_a_film_shift_that_switches_a_level_off_flattens_the_map_only_before_the
     q = model.q_all(depth, in_hand, hold)
     q.std().backward()
     grad = sum(float(p.grad.abs().sum()) for p in pick.up[-1].parameters())
-    if v1:
-        assert q.std() < 1e-6 and grad == 0
-    else:
-        assert q.std() > 1e-4 and grad > 0
+    assert q.std() > 1e-4 and grad > 0
 
 
 def test_a_decoder_conv_pushed_below_zero_still_gets_a_gradient():
@@ -89,19 +84,6 @@ def test_a_decoder_conv_pushed_below_zero_still_gets_a_gradient():
     grad = float(top.weights.grad.abs().sum())
     inner = max(float(m.detach().std()) for m in q[..., 2:-2, 2:-2])  # per scene; padding marks the border
     assert inner > 1e-4 and grad > 0
-
-
-@pytest.mark.parametrize("v1", [True, False], ids=["format-1", "current"])
-def test_both_activation_orders_keep_the_quarter_turn_symmetry(v1):
-    torch.manual_seed(2)
-    model = build_network(network_config(arch="equi_unet", pixels=32, num_rotations=4, v1_activations=v1))
-    depth, in_hand = scene(2, 32, seed=3)
-    hold = torch.tensor([0, 1])
-    with torch.no_grad():
-        q = model.q_all(depth, in_hand, hold)
-        turned = model.q_all(torch.rot90(depth, 1, (1, 2)), in_hand, hold)
-    expected = torch.roll(torch.rot90(q, 1, (2, 3)), 2, dims=1)
-    assert (turned - expected).abs().max() <= 1e-5 * max(1.0, q.abs().max().item()) and q.std() > 1e-4
 
 
 def test_a_yaw_step_of_the_scene_shifts_the_rotation_channels_forward():
@@ -313,10 +295,3 @@ def test_every_seed_starts_from_a_nearly_flat_q_map():
         uniform = math.log(q.shape[1])
         ce = -torch.log_softmax(q / 0.1, dim=1)[:, 0]  # any action's cross-entropy at temperature 0.1
         assert (ce - uniform).abs().max() < 0.5, seed
-
-
-def test_the_format_1_network_keeps_its_he_scale_head():
-    torch.manual_seed(1)
-    v1 = build_network(network_config(arch="equi_unet", v1_activations=True))
-    weight, _ = v1.pick.head.filters()
-    assert weight.std().item() == pytest.approx(math.sqrt(2.0 / weight[0].numel()), rel=1e-3)

@@ -338,7 +338,7 @@ def test_save_load_round_trip_gives_identical_outputs(arch, tmp_path: Path):
     net = build_network(small(arch)).eval()
     folder = save_network(net, tmp_path / "ckpt")
     meta = json.loads((folder / "config.json").read_text())
-    assert meta["arch"] == arch and meta["format_version"] == 2 and meta["config"]["pixels"] == 32
+    assert meta["arch"] == arch and meta["format_version"] == 3 and meta["config"]["pixels"] == 32
     assert (folder / "model.safetensors").is_file()
     loaded = load_network(folder, expected_arch=arch).eval()
     assert loaded.config == net.config

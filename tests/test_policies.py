@@ -179,9 +179,9 @@ def test_lerobot_forward_is_the_behaviour_cloning_loss_on_labelled_frames(run, t
     states = _states(2)
     labels = torch.as_tensor(_run_actions(run, states))
     labels[1] = -1  # a frame without an expert label (the goal, an episode's last frame)
-    batch = {  # schema-1 names and (B, H, W) arrays, as datasets written before the depth-map images
-        "observation.depth": torch.as_tensor(np.stack([s["depth"] for s in states])),
-        "observation.in_hand": torch.as_tensor(np.stack([s["in_hand"] for s in states])),
+    batch = {
+        "observation.images.depth": torch.as_tensor(np.stack([s["depth"] for s in states]))[:, None],
+        "observation.images.in_hand": torch.as_tensor(np.stack([s["in_hand"] for s in states]))[:, None],
         "observation.state": torch.as_tensor([[float(s["holding"])] for s in states]),
         "action": torch.full_like(labels, -1),
         "action_expert": labels,
@@ -195,6 +195,13 @@ def test_lerobot_forward_is_the_behaviour_cloning_loss_on_labelled_frames(run, t
         want = cross_entropy(q, labels[keep]).mean()
     assert info["labelled"] == 3 and float(loss.detach()) == pytest.approx(float(want), rel=1e-5)
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in policy.get_optim_params())
+    # the pictures are read from the depth-map image keys only, as (B, 1, H, W)
+    arrays = {k.replace("images.", ""): v[:, 0] if "images." in k else v for k, v in batch.items()}
+    with pytest.raises(KeyError, match="no 'observation.images.depth'"):
+        policy.forward(arrays)
+    flat = {**batch, "observation.images.depth": batch["observation.images.depth"][:, 0]}
+    with pytest.raises(ValueError, match=r"shape \(4, 90, 90\), want \(B, 1, H, W\)"):
+        policy.forward(flat)
 
 
 def test_lerobot_dataloader_batches_go_straight_into_the_policy(run, tmp_path):

@@ -8,11 +8,11 @@ Heights are stored as float32 metres rounded to 0.1 mm: the round trip through a
 0.1 mm and the rounding makes the mostly flat heightmaps compress several times better.
 
 :func:`feature_table` is the schema as pixelds holds it in memory (``EpisodeRecord.frames``, digests,
-HDF5). On disk the two pictures are LeRobot depth-map image features (schema 2): the heightmap
+HDF5). On disk the two pictures are LeRobot depth-map image features: the heightmap
 ``observation.depth`` is stored as ``observation.images.depth`` and the in-hand crop as
 ``observation.images.in_hand``, each an (H, W, 1) float32 TIFF in metres, so LeRobot's viewers and
-checkers see pictures where schema 1 (still read) had 2-D arrays that looked like long state vectors.
-The digest is over the in-memory frames, so it does not depend on which schema stored them.
+checkers see them as pictures (2-D arrays would look like long state vectors to them). The digest is
+over the in-memory frames, so it names the content, not the way it is stored.
 """
 
 from __future__ import annotations
@@ -32,25 +32,24 @@ def quantize_heights(h: np.ndarray) -> np.ndarray:
     return (np.rint(np.asarray(h, dtype=np.float64) / HEIGHT_QUANTUM) * HEIGHT_QUANTUM).astype(np.float32)
 
 
-SCHEMA = 2  # how datasets store the pictures: 1 as 2-D float32 arrays, 2 as depth-map images
-DEPTH_MAPS = {  # in-memory name -> the stored depth-map image feature (schema 2)
+DEPTH_MAPS = {  # in-memory name -> the stored depth-map image feature
     "observation.depth": "observation.images.depth",
     "observation.in_hand": "observation.images.in_hand",
 }
 HELD_AS = {v: k for k, v in DEPTH_MAPS.items()}  # stored depth-map image -> the in-memory feature
 
 
-def stored_name(name: str, schema: int = SCHEMA) -> str:
+def stored_name(name: str) -> str:
     """The info.json feature (parquet column) that holds the in-memory feature ``name``."""
-    return DEPTH_MAPS.get(name, name) if schema >= 2 else name
+    return DEPTH_MAPS.get(name, name)
 
 
-def lerobot_features(pixels: int, in_hand: int, schema: int = SCHEMA) -> dict[str, dict]:
+def lerobot_features(pixels: int, in_hand: int) -> dict[str, dict]:
     """LeRobot feature specs as written to info.json (the README's schema table comes from the same
     descriptions)."""
     out: dict[str, dict] = {}
     for name, (d, s, n, _) in feature_table(pixels, in_hand).items():
-        if schema >= 2 and name in DEPTH_MAPS:
+        if name in DEPTH_MAPS:
             out[DEPTH_MAPS[name]] = {
                 "dtype": "image",
                 "shape": (*s, 1),

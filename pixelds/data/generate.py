@@ -11,7 +11,6 @@ any number of workers. The dataset holds the first ``episodes`` kept episodes in
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import shutil
 import time
@@ -22,7 +21,7 @@ from pixelds.data.layout import DatasetPaths, read_json, write_json_atomic, writ
 from pixelds.data.merge import Source, merge
 from pixelds.data.rollout_pool import RolloutPool
 from pixelds.data.shards import ShardInfo, ShardWriter, clear_tmp, list_shards
-from pixelds.data.spec import GenerationSpec, build_metadata
+from pixelds.data.spec import GenerationSpec, build_metadata, check_format
 from pixelds.env.seeds import check_dataset_seed_start
 from pixelds.errors import PixeldsError
 from pixelds.faults import fault_point
@@ -51,22 +50,21 @@ def check_target(paths: DatasetPaths, spec: GenerationSpec, resume: bool) -> Gen
     root = paths.root
     if root.exists() and not root.is_dir():
         raise PixeldsError(f"{root} exists and is not a folder")
+    # A dataset (or the spec of an unfinished run) of another format cannot be extended in this one.
+    meta = read_json(paths.pixelds_meta) if paths.pixelds_meta.is_file() else None
+    if meta is not None:
+        check_format(meta, root)
     existing = None
     if paths.spec.is_file():
         existing = GenerationSpec.from_dict(read_json(paths.spec))
-    elif paths.pixelds_meta.is_file():
-        existing = GenerationSpec.from_dict(read_json(paths.pixelds_meta)["generation"])
+    elif meta is not None:
+        existing = GenerationSpec.from_dict(meta["generation"])
     elif root.is_dir() and any(p.name != ".pixelds" for p in root.iterdir()):
         raise PixeldsError(f"{root} is not empty and holds no pixelds dataset; choose another --out")
     if existing is None:
         return None
+    check_format(existing.to_dict(), root)
     diff = spec.differences(existing)
-    if diff and spec.differences(dataclasses.replace(existing, format=spec.format)) == []:
-        raise PixeldsError(
-            f"{root} was written in the older storage {existing.format} (pictures as 2-D arrays); this "
-            f"pixelds writes {spec.format} and cannot extend it: generate into a new folder (the same "
-            "seeds give the same content digest)"
-        )
     if diff:
         raise PixeldsError(f"{root} holds a different dataset ({'; '.join(diff)}); choose another --out")
     if not resume:

@@ -28,9 +28,10 @@ axis in its config.
 are replayed with ``pixelds.make(env_name, **env_kwargs)``, not through robomimic's env wrappers.
 
 The file is written under a temporary name next to ``out`` and renamed when complete, so a crash or a
-kill never leaves a half-written file under the final name. Before writing, the dataset is checked
-(structure, schema, counts) and every episode's content digest is compared with ``pixelds.json``
-while it is converted: what lands in the HDF5 file is exactly what was generated.
+kill never leaves a half-written file under the final name. Before writing, the dataset's format is
+checked (:func:`pixelds.data.spec.check_format`), then its structure, schema and counts, and every
+episode's content digest is compared with ``pixelds.json`` while it is converted: what lands in the
+HDF5 file is exactly what was generated.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ import numpy as np
 from pixelds.data.features import episode_digest
 from pixelds.data.layout import DatasetPaths, read_json
 from pixelds.data.reading import iter_episode_frames, schema_shapes
+from pixelds.data.spec import check_format
 from pixelds.data.validation import validate
 from pixelds.errors import PixeldsError
 
@@ -133,6 +135,12 @@ def _check_source(root: Path) -> dict:
         raise PixeldsError(f"{root} is not a LeRobot dataset (no meta/info.json)")
     if not paths.pixelds_meta.is_file():
         raise PixeldsError(f"{root} is not a pixelds dataset (no meta/pixelds.json)")
+    try:
+        meta = read_json(paths.pixelds_meta)
+    except (OSError, ValueError):
+        meta = None  # the structure check below says what is wrong with it
+    if isinstance(meta, dict):
+        check_format(meta, root)  # in its own line, rather than inside the structure check's
     report = validate(root, only=PRECHECKS)
     if not report.ok:
         bad = next(c for c in report.checks if not c.ok)

@@ -185,11 +185,9 @@ def lerobot_aggregate(roots: list[Path], out_root: Path) -> None:
     """lerobot's own ``aggregate_datasets`` of whole datasets, in its most permissive mode: from 0.6 on,
     ``concatenate_data=False`` copies each source data file on its own instead of concatenating them.
 
-    pixelds does not merge with it. With 2-D array features (schema 1) it failed in every version tried
-    (0.4.4; 0.7.1 with pandas 3.1.2 and with 2.3.3), converting the data back from pandas
-    ("ArrowTypeError: Did not pass numpy.dtype object ... column observation.depth"). With depth-map
-    images (schema 2) it copies the frames, but 0.4.4 then refuses 1-channel image statistics.
-    ``pixelds.data.merge`` merges in Arrow instead; a test calls this to notice when lerobot can."""
+    pixelds does not merge with it: it copies the depth-map frames, but 0.4.4 then refuses 1-channel
+    image statistics. ``pixelds.data.merge`` merges in Arrow instead; a test calls this to notice when
+    lerobot can."""
     import inspect
 
     if SPLIT_API:

@@ -5,11 +5,9 @@ metres; see :mod:`pixelds.data.features`). lerobot 0.6+ writes these itself; ler
 depth maps, so :func:`pixelds.data.lerobot_compat.create_dataset` gives their frames a ``.tiff`` name
 there (PNG holds no float32). Their statistics are computed here, over all pixels in metres (shape
 (1, 1, 1), the keys of lerobot's: min, max, mean, std, count, q01 ... q99, exact quantiles), where
-0.4.4 would have converted each frame to 8-bit RGB first. Other arrays above ``BIG_ARRAY`` elements
-(none in the current schema; the 2-D pictures of schema 1 were) get the same pooled statistics,
-where lerobot would reduce over the frame axis only and store ten per-column arrays per episode.
-``datasets.Dataset.from_dict`` fingerprints each episode's table by pickling all of it (30 ms) to
-name a cache entry that is never used.
+0.4.4 would have converted each frame to 8-bit RGB first. ``datasets.Dataset.from_dict``
+fingerprints each episode's table by pickling all of it (30 ms) to name a cache entry that is never
+used.
 
 :func:`fast_save` swaps these in for the duration of one write only: the pixel-pooled statistics, a
 random fingerprint (what ``datasets`` itself uses when caching is off), and no ``embed_images`` without
@@ -28,8 +26,6 @@ import numpy as np
 
 from pixelds.data import lerobot_compat as compat
 from pixelds.data.features import DEPTH_MAPS
-
-BIG_ARRAY = 64  # elements per frame above which statistics take the vectorised path
 
 
 def array_stats(data: np.ndarray, quantiles: list[float]) -> dict[str, np.ndarray]:
@@ -62,7 +58,7 @@ def _read_depth_map(path: str | Path) -> np.ndarray:
 
 def stored_frame(frame: dict[str, np.ndarray], features: dict) -> dict:
     """One in-memory frame as ``add_frame`` takes it for a dataset of ``features``: where those store a
-    picture as a depth-map image (schema 2), that picture as a float32 ("F" mode) image."""
+    picture as a depth-map image, that picture as a float32 ("F" mode) image."""
     import PIL.Image
 
     out = {}
@@ -110,19 +106,11 @@ def fast_save() -> Iterator[None]:
         quantiles = quantile_list or default_quantiles
         # A list, not a set: the stats' column order in the episodes parquet follows it, and must be
         # the same in every process.
-        big = [
-            k
-            for k, v in episode_data.items()
-            if features[k]["dtype"] not in ("string", "image", "video", "bool")
-            and int(np.prod(features[k]["shape"])) > BIG_ARRAY
-        ]
         depth = [k for k in episode_data if (features[k].get("info") or {}).get("is_depth_map")]
-        small = {k: v for k, v in episode_data.items() if k not in big and k not in depth}
+        small = {k: v for k, v in episode_data.items() if k not in depth}
         with warnings.catch_warnings():  # lerobot casts our bool features to uint8 for its histograms
             warnings.filterwarnings("ignore", "Converting input from bool", RuntimeWarning)
             stats = original_stats(small, features, quantile_list)
-        for k in big:
-            stats[k] = array_stats(episode_data[k], quantiles)
         for k in depth:  # (N, 1, H, W): statistics of shape (1, 1, 1), like lerobot's per-channel ones
             stats[k] = array_stats(
                 np.stack([_read_depth_map(p) for p in episode_data[k]])[:, None], quantiles

@@ -4,8 +4,8 @@
 generated: a content digest is over dtype, shape and bytes, so a column is only accepted when every
 list level matches the schema's shape and the leaf type is the schema's dtype exactly. Everything is
 read with pyarrow; heightmaps are streamed in record batches, so memory stays bounded for any dataset
-size. Both storage schemas are read: the pictures as depth-map images (schema 2) or as 2-D arrays
-(schema 1), into the same in-memory arrays.
+size. The pictures are stored as depth-map images and read back into the in-memory 2-D arrays
+(:data:`pixelds.data.features.DEPTH_MAPS`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from pixelds.data.features import DEPTH_MAPS, feature_table
+from pixelds.data.features import DEPTH_MAPS, feature_table, stored_name
 
 LEROBOT_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 BIG_FEATURE = 16  # elements per frame above which a feature is only read by the streaming passes
@@ -30,9 +30,18 @@ def _arrow_value_type(dtype: str):
 
 
 def stored_columns(names: list[str], available: list[str]) -> dict[str, str]:
-    """In-memory feature name -> the column that stores it among ``available`` (a file's or info.json's
-    names): the depth-map image where there is one (schema 2), else the feature's own name."""
-    return {n: DEPTH_MAPS[n] if DEPTH_MAPS.get(n) in available else n for n in names}
+    """In-memory feature name -> the column that stores it (:func:`~pixelds.data.features.stored_name`).
+
+    ``available`` (a data file's or info.json's names) is only looked at to refuse, with the line of
+    :func:`pixelds.data.spec.format_error`, a file that holds a picture as a 2-D array under its
+    in-memory name: a schema-1 file reached by a caller that did not check ``pixelds.json`` first.
+    """
+    old = [n for n in names if n in DEPTH_MAPS and DEPTH_MAPS[n] not in available and n in available]
+    if old:
+        from pixelds.data.spec import check_format
+
+        check_format({"format": "pixelds-dataset/1"}, f"a data file storing {old[0]!r} as a 2-D array")
+    return {n: stored_name(n) for n in names}
 
 
 def decode_depth_maps(column: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -63,9 +72,8 @@ def decode_depth_maps(column: Any, shape: tuple[int, ...]) -> np.ndarray:
 def column_to_numpy(column: Any, dtype: str, shape: tuple[int, ...]) -> np.ndarray:
     """A stored feature column as a ``(rows, *shape)`` array of ``dtype``; ValueError if it is not one.
 
-    Scalar ``(1,)`` features are stored as plain columns, vectors as fixed-size lists, 2-D arrays as
-    nested lists (``datasets``' Array2D extension type when ``datasets`` is imported) and depth-map
-    images as ``struct<bytes, path>`` (decoded by :func:`decode_depth_maps`). Every list level
+    Scalar ``(1,)`` features are stored as plain columns, vectors as lists and the pictures as
+    depth-map images, ``struct<bytes, path>`` (decoded by :func:`decode_depth_maps`). Every list level
     is checked against the schema's shape and the leaf type must be ``dtype`` exactly, so a digest
     computed from the result is over the very bytes that were generated.
     """
@@ -80,14 +88,9 @@ def column_to_numpy(column: Any, dtype: str, shape: tuple[int, ...]) -> np.ndarr
         if column.num_chunks == 1:
             column = column.chunk(0)
         else:  # one chunk per row group, and merged files hold one row group per episode
-            chunks = column.chunks
-            if chunks and isinstance(chunks[0], pa.ExtensionArray):
-                chunks = [c.storage for c in chunks]
-            if not chunks:
+            if not column.chunks:
                 return np.zeros((0, *shape), dtype=dtype)
-            column = pa.concat_arrays(chunks)
-    if isinstance(column, pa.ExtensionArray):
-        column = column.storage
+            column = pa.concat_arrays(column.chunks)
     rows = len(column)
     arr = column
     dims = list(shape)

@@ -5,20 +5,40 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
-from pixelds.data.features import SCHEMA, lerobot_features
+from pixelds.data.features import lerobot_features
 from pixelds.env.config import EnvConfig
 from pixelds.env.seeds import seed_ranges, split_of, split_rule
+from pixelds.errors import PixeldsError
 from pixelds.tasks.catalog import get_task
 
-FORMAT = f"pixelds-dataset/{SCHEMA}"  # what pixelds writes
-READABLE_FORMATS = {"pixelds-dataset/1": 1, FORMAT: SCHEMA}  # format -> storage schema, for reading
+FORMAT = "pixelds-dataset/2"  # the one storage pixelds writes and reads: pictures as depth-map images
+# Formats pixelds once wrote, with how to get at their content: the git tag that still reads them.
+OLD_FORMATS = {"pixelds-dataset/1": ("schema 1, written by pixelds 0.1.0 or earlier", "v0.1.0")}
 
 
-def dataset_schema(meta: dict) -> int | None:
-    """The storage schema of a dataset from its ``pixelds.json``; None for a format pixelds cannot read."""
-    return READABLE_FORMATS.get(meta.get("format"))
+def format_error(meta: dict, where: str | Path) -> str | None:
+    """The one line refusing the dataset at ``where`` whose ``pixelds.json`` (or generation spec) is
+    ``meta``, None when it is in :data:`FORMAT`. Every reader of a dataset asks this before its data."""
+    fmt = meta.get("format")
+    if fmt == FORMAT:
+        return None
+    if fmt in OLD_FORMATS:
+        what, tag = OLD_FORMATS[fmt]
+        return (
+            f"{where}: dataset format {fmt} ({what}); this pixelds reads {FORMAT}: regenerate it with "
+            f"pixelds generate (the same seeds give the same content digests) or read it with git tag {tag}"
+        )
+    return f"{where}: dataset format {fmt!r} is not one pixelds writes; this pixelds reads {FORMAT}"
+
+
+def check_format(meta: dict, where: str | Path) -> None:
+    """PixeldsError with :func:`format_error`'s line unless ``meta`` is in :data:`FORMAT`."""
+    error = format_error(meta, where)
+    if error is not None:
+        raise PixeldsError(error)
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,6 @@ from pixelds.env.action_space import ActionSpace
 from pixelds.env.config import EnvConfig
 from pixelds.env.seeds import EVAL_SEED_START, ONLINE_SEED_START, SEED_LIMIT, SELECTION_SEED_START
 from pixelds.learning.networks import NetworkConfig, UNetConfig
-from pixelds.learning.networks.config import ACTION_SPACE_KEYS
 from pixelds.typed_config import ConfigError
 
 
@@ -235,30 +234,3 @@ class TrainConfig:
                     f"held-out seeds in [{EVAL_SEED_START}, {SEED_LIMIT}) apart from the test seeds "
                     f"[{ev.seed_start}, {test_stop})"
                 )
-
-
-def upgrade_stored_config(data: dict) -> dict:
-    """A run folder's ``config.yaml`` as today's config of the same run: network fields added since it was
-    written pinned to their value then, and a config from before checkpoint format 2 translated.
-
-    Configs from before format 2 are recognised by ``algo.weight_decay`` (always written then, removed
-    since). Their ``equi_unet`` meant the format-1 activations unless the recipe switched both fixes on.
-    """
-    from pixelds.learning.networks.checkpoint import pin_saved_defaults
-
-    if isinstance(data.get("network"), dict):  # network fields added since: their value then
-        data = {**data, "network": pin_saved_defaults(data["network"])}
-    algo = data.get("algo")
-    if not isinstance(algo, dict) or "weight_decay" not in algo:
-        return data
-    data = {**data, "algo": {k: v for k, v in algo.items() if k != "weight_decay"}}
-    network = data.get("network")
-    if isinstance(network, dict):
-        from pixelds.learning.networks.checkpoint import upgrade_v1_config
-
-        try:  # the same translation as a format-1 checkpoint's; the action space is the env's here
-            network = upgrade_v1_config(network)
-        except ValueError:
-            return data  # a removed ablation option: compared as stored, so refused
-        data["network"] = {k: v for k, v in network.items() if k not in ACTION_SPACE_KEYS}
-    return data

@@ -50,32 +50,14 @@ EXECUTION_KEYS = ("name", "threads", "seeds", "variants")
 
 
 def _identity(config: dict) -> dict:
-    """What a run computes: execution keys dropped, a temperature that is every phase algorithm's own
-    default written as the default (None), as configs written before that default existed hold it, and
-    no leaky-ReLU slope for a network with format-1 activations, which have none."""
-    from pixelds.learning.algorithms import ALGORITHMS
-
-    out = {k: v for k, v in config.items() if k not in EXECUTION_KEYS}
-    algo = dict(out.get("algo") or {})
-    phases = {algo.get("name"), (out.get("pretrain") or {}).get("algo") or algo.get("name")}
-    own = {ALGORITHMS[n].temperature for n in phases if n in ALGORITHMS}
-    if algo.get("temperature") is not None and own == {algo["temperature"]}:
-        out["algo"] = {**algo, "temperature": None}
-    network = out.get("network") or {}
-    if network.get("v1_activations"):  # plain ReLUs: the slope computes nothing
-        out["network"] = {k: v for k, v in network.items() if k != "leak"}
-    return out
+    """What a run computes: its config without the execution keys."""
+    return {k: v for k, v in config.items() if k not in EXECUTION_KEYS}
 
 
 def _with_defaults(cls: type, stored: dict) -> dict:
-    """A run's stored config with keys added since it was written set to their defaults.
-
-    Without this, every new config option would make run folders from before it unresumable. A stored
-    config that no longer parses is compared as it is (and so refused).
-    """
-    from pixelds.learning.config import upgrade_stored_config
-
-    stored = upgrade_stored_config(stored)
+    """A run's stored config with keys added since it was written set to their defaults (a new option's
+    default computes what runs before it computed). A stored config that does not parse, one with a key
+    since removed, is compared as it is, and so refused."""
     try:
         return to_dict(from_dict(cls, stored))
     except (ConfigError, TypeError, ValueError):

@@ -266,8 +266,7 @@ class Trainer:
         meta = json.loads((ckpt / "state.json").read_text())
         self.state = TrainerState(**meta["trainer"])
         self.rng.bit_generator.state = meta["numpy_rng"]
-        if "augment_rng" in meta:  # checkpoints written before augmentation existed lack it
-            self._augment_rng.bit_generator.state = meta["augment_rng"]
+        self._augment_rng.bit_generator.state = meta["augment_rng"]
         if (ckpt / "buffer.npz").is_file():
             with np.load(ckpt / "buffer.npz") as z:
                 buf.load_state_dict({k: z[k] for k in z.files})

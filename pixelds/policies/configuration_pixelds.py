@@ -17,18 +17,14 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.optim.optimizers import AdamConfig
 
-from pixelds.data.features import DEPTH_MAPS, HELD_AS
-from pixelds.learning.networks.checkpoint import FORMAT, FORMAT_VERSION, pin_saved_defaults, upgrade_v1_config
+from pixelds.data.features import DEPTH_MAPS
+from pixelds.learning.networks.checkpoint import FORMAT, FORMAT_VERSION, config_from_meta
 from pixelds.learning.networks.config import NetworkConfig
 
 # The dataset features the network reads and the action it writes, under LeRobot's names: the
 # pictures are the depth-map images a dataset stores (pixelds/data/features.py).
 DEPTH, IN_HAND = DEPTH_MAPS["observation.depth"], DEPTH_MAPS["observation.in_hand"]
 STATE, ACTION, EXPERT_ACTION = "observation.state", "action", "action_expert"
-SCHEMA_1_NAMES = {
-    DEPTH: HELD_AS[DEPTH],
-    IN_HAND: HELD_AS[IN_HAND],
-}  # what datasets before the images call them
 
 
 @PreTrainedConfig.register_subclass("pixelds")
@@ -64,12 +60,13 @@ class PixeldsConfig(PreTrainedConfig):
         )
 
     def network_config(self) -> NetworkConfig:
-        if self.format != FORMAT or self.format_version not in (1, FORMAT_VERSION):
-            raise ValueError(
-                f"config.json: {self.format!r} version {self.format_version} is not a pixelds network"
-            )
-        data = upgrade_v1_config(self.config) if self.format_version == 1 else self.config
-        return NetworkConfig.from_dict(pin_saved_defaults(data))
+        if self.format != FORMAT:
+            raise ValueError(f"config.json: {self.format!r} is not a pixelds network")
+        meta = {"format_version": self.format_version, "arch": self.arch, "config": self.config}
+        try:
+            return config_from_meta(meta)
+        except ValueError as err:
+            raise ValueError(f"config.json: {err}") from None
 
     @property
     def observation_delta_indices(self) -> None:
@@ -91,6 +88,6 @@ class PixeldsConfig(PreTrainedConfig):
 
     def validate_features(self) -> None:
         have = self.input_features or {}
-        missing = [k for k in (DEPTH, IN_HAND, STATE) if k not in have and SCHEMA_1_NAMES.get(k) not in have]
+        missing = [k for k in (DEPTH, IN_HAND, STATE) if k not in have]
         if missing:
             raise ValueError(f"pixelds policy: input features {missing} are missing")

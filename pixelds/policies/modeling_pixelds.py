@@ -18,7 +18,7 @@ from pixelds.learning.losses import cross_entropy
 from pixelds.learning.networks import argmax_actions, build_network
 from pixelds.learning.networks.checkpoint import WEIGHTS_FILE, save_weights
 
-from .configuration_pixelds import ACTION, DEPTH, EXPERT_ACTION, IN_HAND, SCHEMA_1_NAMES, STATE, PixeldsConfig
+from .configuration_pixelds import ACTION, DEPTH, EXPERT_ACTION, IN_HAND, STATE, PixeldsConfig
 
 MAX_HEIGHT_M = 5.0  # no scene is this tall; a batch above it is in another unit
 
@@ -32,17 +32,19 @@ class PixeldsPolicy(PreTrainedPolicy):
         self.network = build_network(config.network_config())
 
     def _inputs(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        def planes(key: str) -> torch.Tensor:  # (B, 1, H, W) depth-map images, or schema-1 (B, H, W) arrays
-            if key not in batch and SCHEMA_1_NAMES[key] not in batch:
-                raise KeyError(f"pixelds policy: the batch has no {key!r} (or {SCHEMA_1_NAMES[key]!r})")
-            x = batch[key] if key in batch else batch[SCHEMA_1_NAMES[key]]
+        def planes(key: str) -> torch.Tensor:  # (B, 1, H, W) depth-map images -> (B, H, W)
+            if key not in batch:
+                raise KeyError(f"pixelds policy: the batch has no {key!r}")
+            x = batch[key]
+            if x.dim() != 4 or x.shape[1] != 1:
+                raise ValueError(f"pixelds policy: {key} has shape {tuple(x.shape)}, want (B, 1, H, W)")
             if x.numel() and float(x.abs().max()) > MAX_HEIGHT_M:
                 raise ValueError(
                     f"pixelds policy: {key} holds heights up to {float(x.abs().max()):g}, more than "
                     f"{MAX_HEIGHT_M} m: millimetres? Open the dataset with depth_output_unit='m' "
                     "(lerobot 0.6+)"
                 )
-            return (x.squeeze(1) if x.dim() == 4 else x).float()
+            return x.squeeze(1).float()
 
         return planes(DEPTH), planes(IN_HAND), batch[STATE].reshape(-1).float()
 

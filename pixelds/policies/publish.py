@@ -18,7 +18,6 @@ import yaml
 from pixelds.data.cards.card import DEFAULT_LICENSE, check_license
 from pixelds.data.hub import PushResult, check_repo_id, check_token
 from pixelds.errors import PixeldsError
-from pixelds.learning.config import upgrade_stored_config
 from pixelds.learning.run_dir import RunDir, find_network
 
 from .card import CardFacts, dataset_facts, load_yaml, render_card
@@ -82,9 +81,7 @@ def stage_policy(
     policy = PixeldsPolicy(PixeldsConfig.from_meta(network_meta(net, extra)))
     policy.network.load_state_dict(net.state_dict())
     policy.save_pretrained(out)  # config.json + model.safetensors through LeRobot's HubMixin
-    # Written upgraded, so that retraining from it builds the network the run built (pinned defaults).
-    upgraded = upgrade_stored_config(train_config)
-    (out / "train_config.yaml").write_text(yaml.safe_dump(upgraded, sort_keys=False))
+    (out / "train_config.yaml").write_text(yaml.safe_dump(train_config, sort_keys=False))
     shutil.copy(run / "eval_info.json", out / "eval_info.json")
     curve = None
     if RunDir(run).metrics_path.is_file():

@@ -36,9 +36,9 @@ from pixelds.data.cards.templates import (
     fill_placeholders,
     render_template,
 )
-from pixelds.data.features import FPS, HELD_AS, SCHEMA, feature_table, stored_name
+from pixelds.data.features import FPS, HELD_AS, feature_table, stored_name
 from pixelds.data.layout import DatasetPaths, atomic_path, parquet_files, read_json, writer_lock
-from pixelds.data.spec import dataset_schema
+from pixelds.data.spec import check_format
 from pixelds.errors import PixeldsError
 
 DEFAULT_LICENSE = "mit"
@@ -66,7 +66,8 @@ _KIND_NAMES = {"cube": "cube", "brick": "brick", "triangle": "short triangular r
 
 # ----------------------------------------------------------------------------- reading the dataset
 def load_dataset_meta(root: str | Path) -> tuple[dict, dict]:
-    """``(info.json, pixelds.json)`` of the dataset at ``root``; PixeldsError when it is not usable.
+    """``(info.json, pixelds.json)`` of the dataset at ``root``; PixeldsError when it is not usable,
+    also for a dataset in a format this pixelds does not read (:func:`pixelds.data.spec.check_format`).
 
     A pending swap journal means a merge was interrupted half-way: ``data/`` and ``meta/`` may be from
     different states, so nothing about the folder can be trusted until ``generate --resume`` ends it.
@@ -85,9 +86,11 @@ def load_dataset_meta(root: str | Path) -> tuple[dict, dict]:
                 f"{paths.root} is not a pixelds dataset: {f.relative_to(paths.root)} is missing"
             )
     try:
-        return read_json(paths.info), read_json(paths.pixelds_meta)
+        info, meta = read_json(paths.info), read_json(paths.pixelds_meta)
     except json.JSONDecodeError as exc:
         raise PixeldsError(f"{paths.root}: unreadable metadata ({exc})") from exc
+    check_format(meta, paths.root)
+    return info, meta
 
 
 def _folder_bytes(folder: Path) -> int:
@@ -279,30 +282,22 @@ def _feature_rows(info: dict, env: dict) -> list[str]:
     return rows
 
 
-def _picture_values(meta: dict, pixels: int) -> dict[str, str]:
-    """How the heightmaps are stored and read back, which depends on the storage schema."""
-    schema = dataset_schema(meta) or SCHEMA
-    if schema >= 2:
-        pictures = (
+def _picture_values(pixels: int) -> dict[str, str]:
+    """How the heightmaps are stored and read back."""
+    return {
+        "pictures_note": (
             "The heightmap and the in-hand crop are LeRobot depth-map images (`info.is_depth_map`, "
             "float32 TIFF in metres): lerobot-doctor finds image features, and lerobot-dataset-viz "
             "(lerobot 0.7.1) shows both per frame."
-        )
-        unit_note = (
+        ),
+        "depth_key": stored_name("observation.depth"),
+        "depth_unit_note": (
             '# lerobot 0.6+ returns depth maps in millimetres unless depth_output_unit="m";\n'
             "# lerobot 0.4.4 has no such argument (leave it out) and returns metres\n"
-        )
-        unit_arg = ', depth_output_unit="m"'
-    else:
-        pictures = "This dataset stores the heightmap and the in-hand crop as 2-D float32 arrays (schema 1)."
-        unit_note, unit_arg = "", ""
-    return {
-        "pictures_note": pictures,
-        "depth_key": stored_name("observation.depth", schema),
-        "depth_unit_note": unit_note,
-        "depth_unit_arg": unit_arg,
-        "depth_item_shape": f"1, {pixels}, {pixels}" if schema >= 2 else f"{pixels}, {pixels}",
-        "depth_pair_shape": f"2, 1, {pixels}, {pixels}" if schema >= 2 else f"2, {pixels}, {pixels}",
+        ),
+        "depth_unit_arg": ', depth_output_unit="m"',
+        "depth_item_shape": f"1, {pixels}, {pixels}",
+        "depth_pair_shape": f"2, 1, {pixels}, {pixels}",
     }
 
 
@@ -391,13 +386,13 @@ def build_values(
     frames_of_ep0 = stats.lengths[0] + 1 if stats.lengths else 0
     marker = {
         "digest": meta["digest"]["value"],
-        "format": meta.get("format"),  # the digest does not tell the storage schemas apart
+        "format": meta.get("format"),  # the digest names the content, not how it is stored
         "license": license,
         "repo_id": repo_id,
         "template": task,
     }
     values.update(_episode_values(stats))
-    values.update(_picture_values(meta, env["pixels"]))
+    values.update(_picture_values(env["pixels"]))
     values.update(_provenance_values(meta))
     values.update(
         {

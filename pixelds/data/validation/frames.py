@@ -159,7 +159,7 @@ def _check_tau_star(ctx: _Context) -> Check:
 
 def _check_split(ctx: _Context) -> Check:
     if ctx.meta is None:
-        return _skip("split", "meta/pixelds.json could not be read (see structure)")
+        return _skip("split", "meta/pixelds.json is unreadable or of another format (see structure)")
     p = _Problems()
     kept = _typed_list(ctx.meta, "seeds", "kept")
     if kept is None:

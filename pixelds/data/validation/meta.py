@@ -17,7 +17,7 @@ import numpy as np
 
 from pixelds.data.features import DEPTH_MAPS, lerobot_features, stored_name
 from pixelds.data.reading import BIG_FEATURE, LEROBOT_COLUMNS, column_to_numpy, read_episode, schema_shapes
-from pixelds.data.spec import READABLE_FORMATS, dataset_schema
+from pixelds.data.spec import format_error
 from pixelds.data.validation.report import (
     Check,
     _Context,
@@ -94,14 +94,12 @@ def _check_structure(ctx: _Context) -> Check:
         p.add(f"meta/{err}")
     elif not isinstance(meta, dict):
         p.add("meta/pixelds.json does not hold a JSON object")
+    elif (refused := format_error(meta, root)) is not None:
+        # Nothing else about a dataset of another format is checked: its features, and maybe its
+        # metadata, are not what this pixelds describes, so every other finding would only repeat this.
+        p.add(refused)
     else:
         ctx.meta = meta
-        schema = dataset_schema(meta)
-        if schema is None:
-            want = " or ".join(repr(f) for f in READABLE_FORMATS)
-            p.add(f"meta/pixelds.json: format is {meta.get('format')!r}, want {want}")
-        else:
-            ctx.schema = schema
         for keys, (valid, what) in _META_FIELDS.items():
             if not valid(_field(meta, *keys)):
                 p.add(f"meta/pixelds.json: {'.'.join(keys)} is missing or not {what}")
@@ -118,7 +116,7 @@ def _check_structure(ctx: _Context) -> Check:
 
 def _check_schema(ctx: _Context) -> Check:
     if ctx.meta is None:
-        return _skip("schema", "meta/pixelds.json could not be read (see structure)")
+        return _skip("schema", "meta/pixelds.json is unreadable or of another format (see structure)")
     from pixelds.env.config import EnvConfig
 
     env = _field(ctx.meta, "env_config")
@@ -134,8 +132,8 @@ def _check_schema(ctx: _Context) -> Check:
     p = _Problems()
     stored = ctx.info["features"]
     # JSON round trip: tuples become lists, as in info.json
-    expected = json.loads(json.dumps(lerobot_features(cfg.pixels, cfg.in_hand_size, ctx.schema)))
-    pictures = {stored_name(n, ctx.schema) for n in DEPTH_MAPS} if ctx.schema >= 2 else set()
+    expected = json.loads(json.dumps(lerobot_features(cfg.pixels, cfg.in_hand_size)))
+    pictures = set(DEPTH_MAPS.values())
     for name in [n for n in stored if "image" in n.lower() and n not in pictures]:
         p.add(f"feature {name!r} contains 'image' (lerobot would treat it as a picture)")
     for name, spec in expected.items():
@@ -158,11 +156,10 @@ def _check_schema(ctx: _Context) -> Check:
     for name in LEROBOT_COLUMNS:
         if name not in stored:
             p.add(f"lerobot column {name!r} is missing from info.json features")
-    pictures_as = "depth-map images" if ctx.schema >= 2 else "2-D arrays (schema 1)"
     return p.check(
         "schema",
         f"{len(expected)} features match the schema for pixels={cfg.pixels}, in_hand={cfg.in_hand_size}; "
-        f"pictures stored as {pictures_as}",
+        "pictures stored as depth-map images",
     )
 
 
@@ -231,7 +228,7 @@ def _layout(ctx: _Context) -> None:
 
 def _check_counts(ctx: _Context) -> Check:
     if ctx.info is None or ctx.meta is None:
-        return _skip("counts", "info.json or pixelds.json could not be read (see structure)")
+        return _skip("counts", "info.json or pixelds.json is unreadable or of another format (see structure)")
     if ctx.shapes is None:
         return _skip("counts", "no usable env config to decode the data with (see schema)")
     p = _Problems()
@@ -342,7 +339,7 @@ def _check_loadability(ctx: _Context, repo_id: str | None) -> Check:
         shapes = ctx.shapes or {}
         for item, where in ((first, 0), (last, n - 1)):
             for name, (_, shape) in shapes.items():
-                key = stored_name(name, ctx.schema)
+                key = stored_name(name)
                 if key not in item:
                     return Check("loadability", False, f"frame {where} from LeRobotDataset has no {key!r}")
                 if key != name:  # a depth-map image comes as a (1, H, W) float32 tensor in metres

@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 
-from pixelds.data.features import SCHEMA
 from pixelds.data.layout import DatasetPaths
 
 MAX_DETAILS = 8  # problems listed per check; the message always gives the full count
@@ -129,7 +128,6 @@ class _Context:
     info: dict | None = None
     meta: dict | None = None
     structure_ok: bool = False
-    schema: int = SCHEMA  # how the pictures are stored (pixelds.json format): 1 arrays, 2 depth-map images
     shapes: dict[str, tuple[str, tuple[int, ...]]] | None = None
     data_files: list[Path] = field(default_factory=list)
     small: dict[str, np.ndarray] | None = None  # small columns of all rows, storage order

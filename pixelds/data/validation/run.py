@@ -10,12 +10,14 @@ failing check, and a check that needs something an earlier one found broken is r
 Checks, in order:
 
 ``structure``
-    ``meta/info.json`` parses and says ``codebase_version`` v3.0, ``meta/pixelds.json`` parses, the
-    LeRobot metadata files exist, and no merge swap (``.pixelds/swap.json``) is pending.
+    ``meta/info.json`` parses and says ``codebase_version`` v3.0, ``meta/pixelds.json`` parses and is
+    in the format this pixelds reads (:func:`pixelds.data.spec.format_error`: a dataset of another
+    format fails here, in one line, and every later check is skipped), the LeRobot metadata files
+    exist, and no merge swap (``.pixelds/swap.json``) is pending.
 ``schema``
     ``info.json`` features are :func:`~pixelds.data.features.lerobot_features` for the env config in
-    ``pixelds.json`` (plus lerobot's own index columns) in the storage its format names: the pictures
-    as depth-map images (``info.is_depth_map``, ``depth_unit`` m) or, for format 1, as 2-D arrays.
+    ``pixelds.json`` (plus lerobot's own index columns), the pictures as depth-map images
+    (``info.is_depth_map``, ``depth_unit`` m).
 ``counts``
     episode/frame totals in ``info.json``, ``pixelds.json``, the episodes metadata and the rows in the
     data files agree; ``episode_index``, ``frame_index`` and ``index`` are contiguous.
@@ -62,7 +64,8 @@ from pixelds.data.validation.report import MAX_DETAILS as MAX_DETAILS
 from pixelds.data.validation.report import Check, ValidationReport, _Context, _skip
 
 CHECKS: dict[str, str] = {
-    "structure": "meta/info.json (v3.0) and meta/pixelds.json parse; no interrupted merge",
+    "structure": "meta/info.json (v3.0) and meta/pixelds.json parse, in the format this pixelds reads; "
+    "no interrupted merge",
     "schema": "info.json features match the pixelds schema of the env config stored in the dataset",
     "counts": "episode and frame counts agree across info.json, pixelds.json, metadata and data",
     "loadability": "stock LeRobotDataset opens the folder; its first and last frame hold the stored heights",

@@ -1,16 +1,16 @@
 """Checkpoint folders: ``model.safetensors`` (weights) + ``config.json`` (what the weights are).
 
 A checkpoint must say what it is, so loading never guesses: ``config.json`` holds a format tag and
-version, the architecture and the full :class:`NetworkConfig`. Version 1 configs (one flat config for
-every architecture, the equivariant U-Net's activations as switches) are read into the current classes
-so that an old network computes what it computed when saved. Every way a checkpoint can fail to fit
-(missing files, unknown format, another architecture than expected, missing/unexpected/mis-shaped
-tensors) raises a one-line ``ValueError`` that says which.
+version, the architecture and the full :class:`NetworkConfig`, every field written. It is read as it
+is: a config that lacks a field, or a version other than this one, was written by an older pixelds and
+is refused with the release that reads it (``OLDER_FORMATS``); a change to what a network config means
+bumps ``FORMAT_VERSION``. Every way a checkpoint can fail to fit (missing files, unknown format,
+another architecture than expected, missing/unexpected/mis-shaped tensors) raises a one-line
+``ValueError`` that says which.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -19,11 +19,13 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from .base import PixelQNetwork
-from .config import CONFIG_CLASSES, NetworkConfig
+from .config import NetworkConfig
 from .factory import build_network
 
 FORMAT = "pixelds.qnetwork"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
+# Versions an older pixelds wrote, and the git tag of the last release that reads them.
+OLDER_FORMATS = {1: "v0.1.0", 2: "v0.1.0"}
 WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "config.json"
 
@@ -68,66 +70,31 @@ def read_checkpoint_config(path: str | Path) -> NetworkConfig:
         raise ValueError(f"{cfg_path}: invalid JSON ({err})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise ValueError(f"{cfg_path}: not a {FORMAT} checkpoint")
-    version = meta.get("format_version")
-    if version not in (1, FORMAT_VERSION):
-        raise ValueError(f"{cfg_path}: format_version {version!r}, this pixelds reads 1 and {FORMAT_VERSION}")
     try:
-        data = meta.get("config")
-        config = NetworkConfig.from_dict(
-            pin_saved_defaults(upgrade_v1_config(data) if version == 1 else data)
-        )
+        return config_from_meta(meta)
     except ValueError as err:
         raise ValueError(f"{cfg_path}: {err}") from None
+
+
+def config_from_meta(meta: dict[str, Any]) -> NetworkConfig:
+    """The network config a checkpoint's ``config.json`` (or a policy's) describes, read strictly."""
+    version = meta.get("format_version")
+    if version != FORMAT_VERSION:
+        tag = OLDER_FORMATS.get(version)
+        if tag is None:
+            raise ValueError(f"format_version {version!r}; this pixelds reads {FORMAT_VERSION}")
+        raise ValueError(
+            f"checkpoint format {version}, written by pixelds {tag.lstrip('v')} or earlier; this pixelds "
+            f"reads format {FORMAT_VERSION} (git tag {tag} reads format {version})"
+        )
+    data = meta.get("config")
+    config = NetworkConfig.from_dict(data)
+    missing = sorted(set(config.to_dict()) - set(data))
+    if missing:
+        raise ValueError(f"network config lacks {', '.join(missing)}: not written by this pixelds")
     if meta.get("arch") != config.arch:
-        raise ValueError(
-            f"{cfg_path}: 'arch' {meta.get('arch')!r} disagrees with config arch {config.arch!r}"
-        )
+        raise ValueError(f"'arch' {meta.get('arch')!r} disagrees with config arch {config.arch!r}")
     return config
-
-
-# Fields added to a network config after networks were saved without them, with the value they had then:
-# a saved network keeps computing what it computed if the default changes.
-SAVED_BEFORE = {"equi_unet": {"leak": 0.01}}
-
-
-def pin_saved_defaults(data: Any) -> Any:
-    """A saved network config (checkpoint, Hub config.json or run folder) with missing fields pinned."""
-    if not isinstance(data, dict):
-        return data
-    return {**SAVED_BEFORE.get(data.get("arch"), {}), **data}
-
-
-def upgrade_v1_config(data: Any) -> dict[str, Any]:
-    """A format-1 network config as the current config of the same network.
-
-    Format 1 stored every architecture's fields in one flat config; the ones another architecture has
-    had no effect and are dropped. The equivariant U-Net's ``film_after_relu`` / ``leaky_relu`` pair is
-    either the format-2 design at slope 0.01 (True, 0.01; ``leak`` 0.01) or the original one (False, 0:
-    ``v1_activations``);
-    ``head_scale`` only scaled the initial weights, so the saved weights already hold it.
-    """
-    if not isinstance(data, dict) or not isinstance(data.get("arch"), str):
-        raise ValueError("format 1 config must be a mapping with an 'arch'")
-    data = dict(data)
-    film_after = data.pop("film_after_relu", False)
-    leak = data.pop("leaky_relu", 0.0)
-    data.pop("head_scale", None)
-    if data.pop("context_cnn", 0):
-        raise ValueError(
-            "this checkpoint needs network.context_cnn (a scene CNN in the context), now removed"
-        )
-    if data["arch"] == "equi_unet":
-        if (film_after, leak) not in ((True, 0.01), (False, 0.0)):
-            raise ValueError(
-                f"film_after_relu={film_after} with leaky_relu={leak} was an ablation that is no longer "
-                "supported (supported: true with 0.01, or false with 0)"
-            )
-        data["v1_activations"] = not film_after
-    cls = CONFIG_CLASSES.get(data["arch"])
-    if cls is None:
-        return data  # from_dict names the unknown architecture
-    known = {f.name for f in dataclasses.fields(cls)}
-    return {k: v for k, v in data.items() if k in known}
 
 
 def load_network(
@@ -153,15 +120,8 @@ def load_weights(net: PixelQNetwork, path: str | Path) -> PixelQNetwork:
         raise ValueError(
             f"{folder}: checkpoint holds architecture {config.arch!r}, network is {net.config.arch!r}"
         )
-    saved, own_v1 = getattr(config, "v1_activations", False), getattr(net.config, "v1_activations", False)
-    if saved != own_v1:
-        raise ValueError(
-            f"{folder}: the checkpoint's network {'uses' if saved else 'does not use'} format-1 activations "
-            f"and this one {'does' if own_v1 else 'does not'}: the same weights would compute another "
-            f"function (set network.v1_activations: {str(saved).lower()})"
-        )
     saved_leak, own_leak = getattr(config, "leak", None), getattr(net.config, "leak", None)
-    if not saved and saved_leak != own_leak:
+    if saved_leak != own_leak:
         raise ValueError(
             f"{folder}: the checkpoint's network has leaky ReLU slope {saved_leak} and this one {own_leak}: "
             f"the same weights would compute another function (set network.leak: {saved_leak})"

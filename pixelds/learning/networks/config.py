@@ -151,13 +151,8 @@ class EquiUNetConfig(UNetConfig):
     optimal steps to go, trained by ``algo.stage_weight``: it makes the context carry the task's stage.
 
     ``leak``: the negative slope of every leaky ReLU. 0.1 passes a tenth of the gradient through a unit
-    below zero, so a decoder level pushed there keeps learning; networks saved before the field existed
-    used 0.01 and keep it (``checkpoint.SAVED_BEFORE``).
-
-    ``v1_activations`` exists only so that networks saved in checkpoint format 1 compute what they
-    computed: plain ReLU, with FiLM applied before it. The current design applies FiLM after a leaky
-    ReLU, because a FiLM shift before the activation can push a whole decoder level below zero, where
-    the map goes flat and no gradient reaches it again.
+    below zero, so a decoder level pushed there keeps learning. FiLM comes after the activation, because
+    a FiLM shift before it can push a whole decoder level below zero, where the map goes flat.
     """
 
     ARCHS: ClassVar[tuple[str, ...]] = ("equi_unet",)
@@ -165,7 +160,6 @@ class EquiUNetConfig(UNetConfig):
     arch: str = "equi_unet"
     stage_head: bool = False
     leak: float = 0.1
-    v1_activations: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()

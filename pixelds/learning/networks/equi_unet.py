@@ -19,8 +19,7 @@ Group and fields (library: e2cnn, which builds the steerable filter bases; see t
 * Activations are leaky ReLUs (slope ``leak``, 0.1), and each decoder level applies FiLM after its
   activation: a FiLM shift before it can drive a whole level below zero, where the map goes flat and
   no gradient reaches it again; the leak keeps a unit that went negative trainable.
-* The Q head starts at 1/100 of the He scale, so every seed begins from a nearly flat map (the
-  format-1 network, ``v1_activations``, keeps the He-scale head it was trained with).
+* The Q head starts at 1/100 of the He scale, so every seed begins from a nearly flat map.
 * Optional stage head (``stage_head``): a linear map from the invariant context to tau*, trained as an
   auxiliary loss, so the context has to carry how far the task has come (not only what is where).
 * Conditioning stays invariant: the in-hand image is taken in the gripper frame, so rotating scene and
@@ -183,15 +182,11 @@ class EquiUNetPrimitive(PrimitiveQNet):
             self.cond[-1].weight.mul_(0.1)  # near-identity FiLM at the start, as in ``unet``
             # The Q map starts nearly flat (its softmax near uniform) on every seed: at the He scale its
             # spread differed 4x between seeds, and a map far outside the value targets' [0, 1] made the
-            # value term's first updates flatten the decoder instead of ranking actions. The format-1
-            # network keeps its He-scale head, so it still trains as it did.
-            if not config.v1_activations:
-                self.head.conv.weights.mul_(HEAD_INIT_SCALE)
+            # value term's first updates flatten the decoder instead of ranking actions.
+            self.head.conv.weights.mul_(HEAD_INIT_SCALE)
 
     def _act(self, x: torch.Tensor) -> torch.Tensor:
         # Pointwise, so equivariant on regular fields.
-        if self.config.v1_activations:
-            return F.relu(x, inplace=True)
         return F.leaky_relu(x, self.config.leak, inplace=True)
 
     def forward(
@@ -224,10 +219,7 @@ class EquiUNetPrimitive(PrimitiveQNet):
         for conv, skip, film in zip(self.up, reversed(skips[:-1]), films[1:], strict=True):
             x = F.interpolate(x, scale_factor=2.0, mode="nearest")
             x = conv(torch.cat([x, skip], dim=1))
-            if self.config.v1_activations:
-                x = self._act(_field_film(x, film, g))
-            else:
-                x = _field_film(self._act(x), film, g)
+            x = _field_film(self._act(x), film, g)
         out = self.head(x)[:, :, before : before + h, before : before + w]
         if self.config.dueling:
             adv, value = out[:, :-1], out[:, -1:]

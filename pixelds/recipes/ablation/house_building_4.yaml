@@ -17,11 +17,8 @@ augment: {copies: 9}
 pretrain: {updates: 2500}
 eval: {final_episodes: 100}
 variants:
-  # Arm names are the study's (results/ablation/house_building_4.md); "leaky" arms are the format-2 network with
-  # the slope it had then (0.01), the others the format-1 one (plain ReLU, FiLM before it).
-  - {name: copies9, overrides: [augment.copies=9, network.v1_activations=true]}
-  - {name: copies49, overrides: [augment.copies=49, network.v1_activations=true]}
-  - {name: copies49_fresh, overrides: [augment.copies=49, augment.per_batch=true, network.v1_activations=true]}
+  # Arm names are the study's (results/ablation/house_building_4.md); "leaky" arms are the network with the slope
+  # it had then (0.01). Its arms on the format-1 network (copies9, copies49, copies49_fresh) run at git tag v0.1.0.
   - {name: copies49_leaky, overrides: [augment.copies=49]}
   - {name: copies49_leaky_warm, overrides: [augment.copies=49, pretrain.warmup=500]}
   - {name: copies49_stage10, overrides: [augment.copies=49, pretrain.warmup=500, algo.stage_weight=10.0]}

@@ -19,7 +19,6 @@ network:
   dueling: true
   stage_head: true
   leak: 0.1
-  v1_activations: false
 init: ''
 algo:
   name: bc

@@ -18,7 +18,7 @@ network:
   unet_depth: 4
   dueling: true
   stage_head: false
-  v1_activations: false
+  leak: 0.01
 init: ''
 algo:
   name: adet

@@ -19,7 +19,6 @@ network:
   dueling: true
   stage_head: false
   leak: 0.01
-  v1_activations: false
 init: ''
 algo:
   name: dagger
