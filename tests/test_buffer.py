@@ -144,11 +144,12 @@ def small_dataset(tmp_path_factory):
 def test_prefill_from_a_generated_dataset(small_dataset):
     import json
 
-    from pixelds.learning.prefill import prefill
+    from pixelds.learning.prefill import load_dataset_episodes, prefill, selected_episodes
 
     meta = json.loads((small_dataset / "meta/pixelds.json").read_text())
     buf = ReplayBuffer(capacity=500)
-    report = prefill(buf, [small_dataset], "block_stacking", permanent=False)
+    data = load_dataset_episodes(small_dataset)
+    report = prefill(buf, data, "block_stacking", selected_episodes(data), permanent=False)
     train_eps = len(meta["split"]["train_episodes"])
     assert report["episodes"] == train_eps and report["transitions"] == 4 * train_eps  # 3 cubes: 4 actions
     assert len(buf) == buf.num_expert() == report["transitions"]
@@ -159,20 +160,28 @@ def test_prefill_from_a_generated_dataset(small_dataset):
 
 
 def test_prefill_refuses_a_dataset_made_for_another_setup(small_dataset):
-    from pixelds.learning.prefill import prefill
+    from pixelds.learning.config import TrainConfig
+    from pixelds.learning.prefill import build_buffer
+    from pixelds.typed_config import from_dict
+
+    def fill(task: str, source: str, **env) -> None:
+        cfg = {"task": task, "env": env, "datasets": [{"path": source}]}
+        build_buffer(from_dict(TrainConfig, cfg), [source], lambda ep: [])
 
     with pytest.raises(PixeldsError, match="task 'block_stacking'"):
-        prefill(ReplayBuffer(capacity=100), [small_dataset], "house_building_1")
+        fill("house_building_1", str(small_dataset))
     with pytest.raises(PixeldsError, match="pixels 90"):
-        prefill(ReplayBuffer(capacity=100, space=ActionSpace(pixels=64)), [small_dataset], "block_stacking")
+        fill("block_stacking", str(small_dataset), num_cubes=3, pixels=64)
     with pytest.raises(PixeldsError, match="not a folder here"):
-        prefill(ReplayBuffer(capacity=100), ["/no/such/dataset"], "block_stacking")
+        fill("block_stacking", "/no/such/dataset")
 
 
 def test_prefill_from_a_hub_repo_id_downloads_it(small_dataset, monkeypatch):
     import huggingface_hub
 
-    from pixelds.learning.prefill import prefill
+    from pixelds.learning.config import TrainConfig
+    from pixelds.learning.prefill import build_buffer
+    from pixelds.typed_config import from_dict
 
     calls = []
 
@@ -181,5 +190,6 @@ def test_prefill_from_a_hub_repo_id_downloads_it(small_dataset, monkeypatch):
         return str(small_dataset)
 
     monkeypatch.setattr(huggingface_hub, "snapshot_download", fake_snapshot_download)
-    report = prefill(ReplayBuffer(capacity=500), ["someone/pixelds-bs3"], "block_stacking")
+    cfg = {"env": {"num_cubes": 3}, "datasets": [{"path": "someone/pixelds-bs3"}]}
+    _, report = build_buffer(from_dict(TrainConfig, cfg), ["someone/pixelds-bs3"], lambda ep: [])
     assert calls == [("someone/pixelds-bs3", "dataset")] and report["episodes"] > 0

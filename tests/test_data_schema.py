@@ -126,12 +126,9 @@ def test_every_other_reader_refuses_a_schema_1_dataset_in_one_line(old, tmp_path
     assert main(["export-hdf5", str(old), str(tmp_path / "cli.hdf5")]) == 1
     assert capsys.readouterr().err == f"pixelds export-hdf5: error: {refusal(old)}\n"
     assert not (tmp_path / "README.md").exists() and not list(tmp_path.glob("*.hdf5"))
-    # pre-fill reads the data files without pixelds.json's format: the schema-1 columns give the line
-    with pytest.raises(PixeldsError) as exc:
+    with pytest.raises(PixeldsError) as exc:  # and the pre-fill of a run
         load_dataset_episodes(old)
-    assert str(exc.value) == (
-        "a data file storing 'observation.depth' as a 2-D array: " + refusal(old).split(": ", 1)[1]
-    )
+    assert str(exc.value) == refusal(old)
     after = {p: p.read_bytes() for p in old.rglob("*") if p.is_file() and ".pixelds" not in p.parts}
     assert after == before  # nothing was changed
 

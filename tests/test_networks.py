@@ -15,8 +15,8 @@ from pixelds.geometry import rotate_image
 from pixelds.learning.networks import (
     ARCHITECTURES,
     FCN_ARCHITECTURES,
-    REGISTRY,
     NetworkConfig,
+    UNetConfig,
     argmax_actions,
     autocast,
     build_network,
@@ -56,7 +56,10 @@ def small(arch: str, **kw) -> NetworkConfig:
 
 
 def test_registry_names_the_thesis_architectures_and_the_fast_ones():
-    assert set(REGISTRY) == set(ARCHITECTURES) == set(FCN_ARCHITECTURES) | {"unet", "equi_unet"}
+    assert set(ARCHITECTURES) == set(FCN_ARCHITECTURES) | {"unet", "equi_unet"}
+    assert {a.name: a.config.__name__ for a in ARCHITECTURES.values()}["equi_unet"] == "EquiUNetConfig"
+    with pytest.raises(ValueError, match="UNetConfig is for unet, not 'equi_unet'"):
+        UNetConfig(arch="equi_unet")
     assert FCN_ARCHITECTURES == ("fcn_inhand", "fcn_inhand_global", "fcn_dynamic", "fcn_dynamic_pyramid")
 
 

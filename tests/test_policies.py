@@ -78,7 +78,8 @@ def test_staged_repo_is_a_lerobot_policy_and_a_pixelds_network(run, tmp_path):
     assert files == ["README.md", "config.json", "eval_info.json", "learning_curve.png", "metrics.csv",
                      "model.safetensors", "train_config.yaml"]  # fmt: skip
     meta = json.loads((tmp_path / "config.json").read_text())
-    assert meta["type"] == "pixelds" and meta["extra"] == {"task": "block_stacking", "env": ENV}
+    space = {"pixels": 90, "num_rotations": 8, "in_hand_size": 24}
+    assert meta["type"] == "pixelds" and meta["task"] == "block_stacking" and meta["env"] == {**ENV, **space}
     lerobot_cfg = PreTrainedConfig.from_pretrained(tmp_path)
     assert isinstance(lerobot_cfg, PixeldsConfig)
     assert lerobot_cfg.input_features["observation.images.depth"].shape == (1, 90, 90)

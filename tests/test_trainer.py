@@ -17,6 +17,7 @@ import yaml
 
 from pixelds.errors import PixeldsError
 from pixelds.learning.config import TrainConfig
+from pixelds.learning.evaluate import Selection
 from pixelds.learning.trainer import Trainer, train
 from pixelds.typed_config import from_dict
 
@@ -86,16 +87,16 @@ def test_online_finetuning_logs_every_episode_and_checkpoints(dataset, tmp_path)
 
 
 def test_per_batch_online_moves_only_the_online_updates(dataset, tmp_path, monkeypatch):
-    from pixelds.learning import trainer as trainer_module
+    from pixelds.learning import batches
 
     calls = []
-    real = trainer_module.augment_batch
+    real = batches.augment_batch
 
     def counting(batch, *args, **kwargs):
         calls.append(len(batch.index))
         return real(batch, *args, **kwargs)
 
-    monkeypatch.setattr(trainer_module, "augment_batch", counting)
+    monkeypatch.setattr(batches, "augment_batch", counting)
     cfg = _cfg(dataset, **{"algo.name": "dagger", "pretrain.updates": 5, "pretrain.algo": "bc",
                            "online.episodes": 2, "online.workers": 0, "online.updates_per_step": 0.5,
                            "eval.final_episodes": 1, "augment.per_batch_online": True})  # fmt: skip
@@ -109,15 +110,19 @@ def test_online_copies_prioritized_replay_and_a_saved_buffer_that_a_resume_resto
 ):
     import numpy as np
 
+    from pixelds.learning.batches import Augmenter
+
     made = []
-    real = Trainer._copies
+    real = Augmenter.copies
 
     def counting(self, episode):
         out = real(self, episode)
-        made.append((self.state.phase, len(out)))
+        made.append(
+            ("online" if len(episode.action) and not episode.is_expert.all() else "pretrain", len(out))
+        )
         return out
 
-    monkeypatch.setattr(Trainer, "_copies", counting)
+    monkeypatch.setattr(Augmenter, "copies", counting)
     cfg = from_dict(TrainConfig, _cfg(dataset, **{
         "algo.name": "dqn_qstar", "pretrain.updates": 2, "online.episodes": 2, "online.workers": 0,
         "online.updates_per_step": 0.3,
@@ -141,11 +146,11 @@ def test_online_copies_prioritized_replay_and_a_saved_buffer_that_a_resume_resto
 
 
 def test_relayout_moves_objects_in_every_update_and_rejects_a_bad_probability(dataset, tmp_path, monkeypatch):
-    from pixelds.learning import trainer as trainer_module
+    from pixelds.learning import batches
     from pixelds.typed_config import ConfigError
 
     made, used = [], []
-    real_relayout, real_tensors = trainer_module.relayout_batch, trainer_module.TensorBatch.from_numpy
+    real_relayout, real_tensors = batches.relayout_batch, batches.TensorBatch.from_numpy
 
     def relayout(batch, *args, **kwargs):
         out, count = real_relayout(batch, *args, **kwargs)
@@ -156,8 +161,8 @@ def test_relayout_moves_objects_in_every_update_and_rejects_a_bad_probability(da
         used.append(batch.depth)
         return real_tensors(batch, device)
 
-    monkeypatch.setattr(trainer_module, "relayout_batch", relayout)
-    monkeypatch.setattr(trainer_module.TensorBatch, "from_numpy", staticmethod(tensors))
+    monkeypatch.setattr(batches, "relayout_batch", relayout)
+    monkeypatch.setattr(batches.TensorBatch, "from_numpy", staticmethod(tensors))
     cfg = _cfg(dataset, **{"pretrain.updates": 6, "eval.final_episodes": 1, "augment.relayout": 1.0})
     train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
     assert len(made) == 6 and sum(n for _, n in made) > 0  # three loose cubes: most pick states have one free
@@ -348,16 +353,15 @@ def test_selection_reports_the_best_network_on_selection_seeds(dataset, tmp_path
     # updates after the episode-4 evaluation) make the choice known; test-seed evaluations stay real.
     # The final network ties with episode 2 and wins the tie as the later one.
     scores, scored = iter([50.0, 100.0, 50.0, 100.0]), []
-    real = Trainer.evaluate
+    real = Selection.consider
 
-    def evaluate(self, net, episodes, policy=None, seed_start=None):
-        if seed_start == cfg.eval.valid_seed_start:
-            state = {k: v.clone() for k, v in net.state_dict().items()}
-            scored.append((self.state.episode, self.state.updates, state))
-            return {"pc_success": next(scores), "n_episodes": episodes}
-        return real(self, net, episodes, policy, seed_start)
+    def consider(self, net, state):
+        if self.scored_updates != state.updates:
+            scored.append((state.episode, state.updates, {k: v.clone() for k, v in net.state_dict().items()}))
+        return real(self, net, state)
 
-    monkeypatch.setattr(Trainer, "evaluate", evaluate)
+    monkeypatch.setattr(Selection, "consider", consider)
+    _script_selection_scores(monkeypatch, cfg, scores)
     run = tmp_path / "run"
     result = train(cfg, run, progress=False)
     sel = result["selection"]
@@ -389,6 +393,7 @@ def test_pretraining_selects_on_selection_seeds_and_split_all_adds_valid(dataset
     import torch
 
     from pixelds.learning.networks import load_network
+    from pixelds.learning.prefill import build_buffer
     from pixelds.learning.run_dir import find_network
     from pixelds.typed_config import ConfigError
 
@@ -399,15 +404,15 @@ def test_pretraining_selects_on_selection_seeds_and_split_all_adds_valid(dataset
     )  # fmt: skip
     # Scripted selection scores after updates 2, 4 and 6 make update 4's network the one reported.
     scores, scored = iter([50.0, 100.0, 50.0]), []
-    real = Trainer.evaluate
+    real = Selection.consider
 
-    def evaluate(self, net, episodes, policy=None, seed_start=None):
-        if seed_start == cfg.eval.valid_seed_start:
-            scored.append((self.state.updates, {k: v.clone() for k, v in net.state_dict().items()}))
-            return {"pc_success": next(scores), "n_episodes": episodes}
-        return real(self, net, episodes, policy, seed_start)
+    def consider(self, net, state):
+        if self.scored_updates != state.updates:
+            scored.append((state.updates, {k: v.clone() for k, v in net.state_dict().items()}))
+        return real(self, net, state)
 
-    monkeypatch.setattr(Trainer, "evaluate", evaluate)
+    monkeypatch.setattr(Selection, "consider", consider)
+    _script_selection_scores(monkeypatch, cfg, scores)
     result = train(cfg, tmp_path / "run", progress=False)
     assert [u for u, _ in scored] == [2, 4, 6]
     assert (result["selection"]["updates"], result["selection"]["valid_success"]) == (4, 1.0)
@@ -415,8 +420,8 @@ def test_pretraining_selects_on_selection_seeds_and_split_all_adds_valid(dataset
     assert all(torch.equal(best[k], v) for k, v in scored[1][1].items())
     # split: all takes the valid split's episodes too (24 generated, the train split holds fewer).
     assert result["prefill"]["episodes"] == 24
-    train_only = Trainer(from_dict(TrainConfig, _cfg(dataset)), tmp_path / "other", progress=False)
-    assert train_only._build_buffer([str(dataset)])["episodes"] < 24
+    _, train_only = build_buffer(from_dict(TrainConfig, _cfg(dataset)), [str(dataset)], lambda ep: [])
+    assert train_only["episodes"] < 24
 
     with pytest.raises(ConfigError, match="needs eval.valid_episodes"):
         from_dict(TrainConfig, _cfg(dataset, **{"pretrain.select_every": 2}))
@@ -445,14 +450,28 @@ def test_init_starts_from_another_runs_network_and_augmentation_fills_the_buffer
         train(from_dict(TrainConfig, bad), tmp_path / "third", progress=False)
 
 
-def _record_pretrain_lrs(monkeypatch) -> list[float]:
-    """The learning rate of every offline update, in order, as the trainer sets it."""
-    seen: list[float] = []
+def _script_selection_scores(monkeypatch, cfg: TrainConfig, scores) -> None:
+    """Selection-seed evaluations return the next of ``scores``; test-seed ones stay real."""
+    from pixelds.learning.evaluate import Evaluator
+
+    real = Evaluator.run
+
+    def run(self, policy, seed_start, episodes, **options):
+        if seed_start == cfg.eval.valid_seed_start:
+            return {"pc_success": next(scores), "n_episodes": episodes}
+        return real(self, policy, seed_start, episodes, **options)
+
+    monkeypatch.setattr(Evaluator, "run", run)
+
+
+def _record_lrs(monkeypatch) -> list[tuple[bool, int, float]]:
+    """(online, episodes finished, learning rate) of every update, in order, as the trainer sets it."""
+    seen: list[tuple[bool, int, float]] = []
     real = Trainer._update
 
-    def update(self, algo):
-        seen.append(self.opt.param_groups[0]["lr"])
-        return real(self, algo)
+    def update(self, settings, online):
+        seen.append((online, self.state.episode, self.learner.opt.param_groups[0]["lr"]))
+        return real(self, settings, online)
 
     monkeypatch.setattr(Trainer, "_update", update)
     return seen
@@ -464,11 +483,11 @@ def test_pretraining_warms_the_learning_rate_up_from_the_update_counter(dataset,
 
     assert [warmup_factor(k, 4) for k in range(6)] == [0.25, 0.5, 0.75, 1.0, 1.0, 1.0]
     assert warmup_factor(0, 0) == 1.0
-    seen = _record_pretrain_lrs(monkeypatch)
+    seen = _record_lrs(monkeypatch)
     cfg = _cfg(dataset, **{"pretrain.updates": 6, "pretrain.warmup": 4, "pretrain.lr": 2e-3,
                            "eval.final_episodes": 0})  # fmt: skip
     train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
-    assert seen == pytest.approx([5e-4, 1e-3, 1.5e-3, 2e-3, 2e-3, 2e-3])
+    assert [lr for _, _, lr in seen] == pytest.approx([5e-4, 1e-3, 1.5e-3, 2e-3, 2e-3, 2e-3])
     with pytest.raises(ConfigError, match="pretrain.warmup"):
         from_dict(TrainConfig, _cfg(dataset, **{"pretrain.warmup": -1}))
 
@@ -476,11 +495,11 @@ def test_pretraining_warms_the_learning_rate_up_from_the_update_counter(dataset,
 def test_pretraining_anneals_the_learning_rate_to_lr_end_after_the_warm_up(dataset, tmp_path, monkeypatch):
     from pixelds.typed_config import ConfigError
 
-    seen = _record_pretrain_lrs(monkeypatch)
+    seen = _record_lrs(monkeypatch)
     cfg = _cfg(dataset, **{"pretrain.updates": 6, "pretrain.warmup": 2, "pretrain.lr": 2e-3,
                            "pretrain.lr_end": 0.0, "eval.final_episodes": 0})  # fmt: skip
     train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
-    assert seen == pytest.approx([1e-3, 2e-3, 2e-3, 1.5e-3, 1e-3, 5e-4])
+    assert [lr for _, _, lr in seen] == pytest.approx([1e-3, 2e-3, 2e-3, 1.5e-3, 1e-3, 5e-4])
     with pytest.raises(ConfigError, match="pretrain.lr_end"):
         from_dict(TrainConfig, _cfg(dataset, **{"pretrain.lr_end": -1e-4}))
     with pytest.raises(ConfigError, match="pretrain.lr_end: needs"):
@@ -493,19 +512,12 @@ def test_pretraining_anneals_the_learning_rate_to_lr_end_after_the_warm_up(datas
 def test_online_learning_rate_anneals_to_lr_end_over_the_online_episodes(dataset, tmp_path, monkeypatch):
     from pixelds.typed_config import ConfigError
 
-    seen = []
-    real = Trainer._update
-
-    def update(self, algo, online=False):
-        if online:
-            seen.append((self.state.episode, self.opt.param_groups[0]["lr"]))
-        return real(self, algo, online=online)
-
-    monkeypatch.setattr(Trainer, "_update", update)
+    recorded = _record_lrs(monkeypatch)
     cfg = _cfg(dataset, **{"pretrain.updates": 2, "pretrain.lr": 5e-3, "algo.name": "dagger",
                            "online.episodes": 4, "online.updates_per_step": 1.0, "online.lr_end": 0.0,
                            "eval.final_episodes": 0})  # fmt: skip
     train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
+    seen = [(episode, lr) for online, episode, lr in recorded if online]
     lrs = [lr for _, lr in seen]
     assert lrs == sorted(lrs, reverse=True)  # never back up
     for episode, lr in seen:  # episode = online episodes finished before the update

@@ -73,21 +73,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import pixelds
     from pixelds.env.config import parse_overrides
     from pixelds.env.seeds import check_eval_seed_start
     from pixelds.learning.evaluate import (
         FAILURE_MODES,
+        Evaluator,
         classify_failures,
         evaluate_offline,
         expert_policy,
-        greedy_policy,
         random_policy_factory,
-        run_episodes,
     )
+    from pixelds.learning.learner import resolve_device
     from pixelds.learning.networks import load_network
     from pixelds.learning.networks.checkpoint import CONFIG_FILE
-    from pixelds.learning.trainer import resolve_device
 
     if args.episodes <= 0:
         raise ValueError("--episodes must be positive")
@@ -96,7 +94,6 @@ def run(args: argparse.Namespace) -> int:
 
     folder = resolve_network(args.checkpoint, args.revision)
     meta = json.loads((folder / CONFIG_FILE).read_text())
-    extra = meta.get("extra") or {}
     net = load_network(folder).to(device).eval()
     out: dict = {"checkpoint": str(folder), "source": args.checkpoint, "arch": net.config.arch}
     if args.revision:
@@ -110,23 +107,22 @@ def run(args: argparse.Namespace) -> int:
             f"|Q - gamma^tau*| {res['q_expert_mae']:.4f}"
         )
     else:
-        task = args.task or extra.get("task")
+        task = args.task or meta.get("task")
         if not task:
             raise ValueError("--task is needed: the checkpoint does not say which task it was trained on")
         check_eval_seed_start(args.seed_start, args.episodes)
-        env_cfg = dict(extra.get("env", {})) if args.config is None else parse_overrides(args.config)
-        cfg = net.config
-        env_cfg.update(cfg.action_space.as_dict())
-        env = pixelds.make(task, **env_cfg)
-        seeds = list(range(args.seed_start, args.seed_start + args.episodes))
-        policies = {"policy": greedy_policy(net, device)}
+        env_cfg = dict(meta["env"]) if args.config is None else parse_overrides(args.config)
+        env_cfg.update(net.config.action_space.as_dict())  # --config options cannot change what it maps to
+        evaluator = Evaluator(task, env_cfg, device, args.gamma)
+        policies = {"policy": net}
         if not args.no_reference:
             policies.update(expert=expert_policy, random=random_policy_factory(0))
-        print(f"{task}: {args.episodes} held-out episodes, seeds {seeds[0]}..{seeds[-1]}")
+        last = args.seed_start + args.episodes - 1
+        print(f"{task}: {args.episodes} held-out episodes, seeds {args.seed_start}..{last}")
         for name, pol in policies.items():
             video = args.video if name == "policy" else None
             traced = args.failures and name == "policy"
-            res = run_episodes(env, pol, seeds, gamma=args.gamma, video=video, trace=traced)
+            res = evaluator.run(pol, args.seed_start, args.episodes, video=video, trace=traced)
             out[name] = res
             print(
                 f"  {name:7s} success {res['pc_success']:5.1f}%  mean steps {res['mean_steps']:.2f}  "
@@ -140,7 +136,6 @@ def run(args: argparse.Namespace) -> int:
                         where = ", ".join(f"{n} at tau* {t}" for t, n in report["at_tau"][mode].items())
                         print(f"    {mode:18s} {count:4d}  {FAILURE_MODES[mode]} ({where})")
                 print(f"    {'loops':18s} {report['loops']:4d}  came back to an earlier tau* (put back)")
-        env.close()
         out.update(
             task=task,
             env=env_cfg,

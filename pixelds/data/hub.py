@@ -30,6 +30,7 @@ in one line before anything is created; it never holds, passes, prints or writes
 from __future__ import annotations
 
 import contextlib
+import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -134,6 +135,12 @@ def check_publishable(root: str | Path) -> tuple[dict, dict]:
     return info, meta
 
 
+def looks_like_repo_id(text: str) -> bool:
+    """``namespace/name`` with no local meaning: a Hugging Face Hub repo (the one rule for telling a
+    Hub id from a path, for datasets and policies alike)."""
+    return bool(re.fullmatch(r"[\w.-]+/[\w.-]+", text)) and not text.startswith(".")
+
+
 def check_repo_id(repo_id: str) -> None:
     """ValueError unless ``repo_id`` is a valid ``namespace/name`` (a bare name would work for
     create_repo but not for the tag and branch calls lerobot makes)."""
@@ -143,7 +150,7 @@ def check_repo_id(repo_id: str) -> None:
         validate_repo_id(repo_id)
     except HFValidationError as exc:
         raise ValueError(f"invalid --repo-id {repo_id!r}: {exc}") from None
-    if repo_id.count("/") != 1:
+    if not looks_like_repo_id(repo_id):
         raise ValueError(f"--repo-id must be 'namespace/name' (your user or organisation), got {repo_id!r}")
 
 

@@ -24,6 +24,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from pixelds.atomic import write_text_atomic
 from pixelds.errors import PixeldsError
 
 
@@ -76,33 +77,8 @@ class DatasetPaths:
 
 
 def write_json_atomic(path: Path, obj) -> None:
-    """Write JSON so that readers see either the old file or the complete new one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "w") as f:
-        json.dump(obj, f, indent=2, sort_keys=True)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-@contextlib.contextmanager
-def atomic_path(path: Path) -> Iterator[Path]:
-    """A temporary sibling of ``path`` to write; renamed over ``path`` only if the block succeeds.
-
-    The temporary name starts with a dot and ends in ``.tmp-PID``, so a crash leaves nothing that
-    ``pixelds push`` would upload.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        yield tmp
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+    """Dataset metadata as JSON (sorted keys), written whole or not at all."""
+    write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True))
 
 
 def parquet_files(folder: Path) -> list[Path]:

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pixelds.data.features import HEIGHT_QUANTUM
 from pixelds.env.action_space import ActionSpace
 
-HEIGHT_QUANTUM = 1e-4  # metres per uint16 step (matches the dataset's 0.1 mm rounding)
-MAX_HEIGHT = 65535 * HEIGHT_QUANTUM
+MAX_HEIGHT = 65535 * HEIGHT_QUANTUM  # stored as uint16 steps of the dataset's 0.1 mm
 
 
 def to_u16(h: np.ndarray) -> np.ndarray:

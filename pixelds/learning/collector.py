@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing as mp
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from pixelds.errors import PixeldsError
 from pixelds.faults import fault_point
+from pixelds.learning.augment import Episode
 
 
 def _worker(conn, task: str, env_config: dict) -> None:
@@ -123,3 +125,81 @@ class EnvPool:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class OnlineCollector:
+    """Online episodes on an :class:`EnvPool`: seeded, stepped together, handed back when they end.
+
+    Episode ``k`` of a run uses seed ``seed_start + k``, so every training episode is reproducible and a
+    resumed run starts where its checkpoint stopped.
+    """
+
+    def __init__(self, pool: EnvPool, seed_start: int, first: int, total: int, expert_access: bool):
+        self.pool, self.seed_start, self.total = pool, seed_start, total
+        self.started = first  # episodes started so far (the finished ones, on a resume)
+        self.expert_access = expert_access
+        self.episodes: dict[int, dict] = {}
+        self.idle = list(range(pool.n))
+
+    def step(self, act: Callable) -> tuple[int, list[tuple[dict, bool]]]:
+        """Start episodes on idle envs, pick every running env's action with ``act(observations,
+        expert_actions)`` (-> actions, whether each was the expert's; expert actions are None without
+        expert access) and step them all. The number of envs stepped (0 once every episode is done) and
+        the episodes that ended, each with whether it terminated."""
+        self._start_idle()
+        active = sorted(self.episodes)
+        if not active:
+            return 0, []
+        obs = [self.episodes[i]["obs"][-1] for i in active]
+        experts = [
+            self.episodes[i]["info"][-1]["expert_action"] if self.expert_access else None for i in active
+        ]
+        actions, took_expert = act(obs, experts)
+        finished = []
+        for i, a, e, (o, r, term, trunc, info) in zip(
+            active, actions, took_expert, self.pool.step(active, actions), strict=True
+        ):
+            ep = self.episodes[i]
+            ep["obs"].append(o)
+            ep["info"].append(info)
+            ep["actions"].append(a)
+            ep["rewards"].append(float(r))
+            ep["expert"].append(bool(e))
+            if term or trunc:
+                finished.append((self.episodes.pop(i), bool(term)))
+                self.idle.append(i)
+        return len(active), finished
+
+    def _start_idle(self) -> None:
+        starting = [i for i in self.idle if self.started < self.total]
+        if not starting:
+            return
+        seeds = [self.seed_start + self.started + k for k in range(len(starting))]
+        self.started += len(starting)
+        for i, seed, (obs, info) in zip(starting, seeds, self.pool.reset(starting, seeds), strict=True):
+            self.episodes[i] = {
+                "seed": seed,
+                "obs": [obs],
+                "info": [info],
+                "actions": [],
+                "rewards": [],
+                "expert": [],
+            }
+        self.idle = [i for i in self.idle if i not in starting]
+
+
+def to_episode(ep: dict, terminal: bool, expert_access: bool) -> Episode:
+    """A finished online episode as the buffer stores it; without expert access its labels and tau*
+    are unknown (-1), so nothing downstream can learn from the expert."""
+    infos = ep["info"]
+    return Episode(
+        depth=np.stack([o["depth"] for o in ep["obs"]]),
+        in_hand=np.stack([o["in_hand"] for o in ep["obs"]]),
+        holding=np.array([o["holding"] for o in ep["obs"]], dtype=bool),
+        action=np.stack(ep["actions"]),
+        expert_action=np.stack([i["expert_action"] if expert_access else np.full(3, -1) for i in infos]),
+        reward=np.array(ep["rewards"], dtype=np.float32),
+        tau=np.array([i["tau_star"] if expert_access else -1 for i in infos]),
+        terminal=terminal,
+        is_expert=np.array(ep["expert"], dtype=bool),
+    )

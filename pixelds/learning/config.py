@@ -234,3 +234,42 @@ class TrainConfig:
                     f"held-out seeds in [{EVAL_SEED_START}, {SEED_LIMIT}) apart from the test seeds "
                     f"[{ev.seed_start}, {test_stop})"
                 )
+
+
+@dataclass(frozen=True)
+class UpdateSettings:
+    """Every hyper-parameter of one phase's gradient updates, resolved once from the config: where the
+    config leaves one unset (None), the phase algorithm's own value."""
+
+    algo: str
+    batch_size: int
+    expert_fraction: float | None  # share of expert transitions per batch (None: sampled uniformly)
+    temperature: float
+    gamma: float
+    ce_weight: float
+    margin: float
+    stage_weight: float
+    grad_clip: float
+    target_update: int
+
+
+def update_settings(cfg: TrainConfig, phase: str) -> UpdateSettings:
+    """The update settings of ``phase`` ("pretrain" or "online"): pretraining may use another algorithm."""
+    from pixelds.learning.algorithms import ALGORITHMS
+
+    if phase not in ("pretrain", "online"):
+        raise ValueError(f"phase: pretrain or online, not {phase!r}")
+    name = (cfg.pretrain.algo or cfg.algo.name) if phase == "pretrain" else cfg.algo.name
+    algo, a = ALGORITHMS[name], cfg.algo
+    return UpdateSettings(
+        algo=name,
+        batch_size=a.batch_size or (32 if algo.dqn_family else 16),
+        expert_fraction=a.expert_fraction if a.expert_fraction is not None else algo.expert_fraction,
+        temperature=a.temperature if a.temperature is not None else algo.temperature,
+        gamma=a.gamma,
+        ce_weight=a.ce_weight,
+        margin=a.margin,
+        stage_weight=a.stage_weight,
+        grad_clip=a.grad_clip,
+        target_update=a.target_update,
+    )

@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
+from pixelds.data.hub import looks_like_repo_id
 from pixelds.errors import PixeldsError
 from pixelds.learning.config import TrainConfig
-
-
-def looks_like_repo_id(text: str) -> bool:
-    """``user/name`` with no local meaning: fetched from the Hugging Face Hub."""
-    return bool(re.fullmatch(r"[\w.-]+/[\w.-]+", text)) and not text.startswith(".")
 
 
 def generate_command(cfg: TrainConfig, path: str, g) -> str:

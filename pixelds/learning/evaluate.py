@@ -103,6 +103,91 @@ def run_episodes(
     return summarize(records)
 
 
+class Evaluator:
+    """Greedy episodes of a network (or any policy) on held-out seeds of one task and env setup: the
+    trainer's test and selection evaluations and ``pixelds eval`` all run here. Each run gets a fresh
+    env, so what one evaluation saw never touches the next."""
+
+    def __init__(self, task: str, env_options: dict, device: torch.device, gamma: float = 0.5):
+        self.task, self.env_options, self.device, self.gamma = task, dict(env_options), device, gamma
+
+    def run(self, policy: PixelQNetwork | Policy, seed_start: int, episodes: int, **options: object) -> dict:
+        """``policy`` (a network acts greedily) on seeds ``seed_start ..``; ``options`` go to
+        :func:`run_episodes` (video, trace)."""
+        import pixelds
+        from pixelds.learning.networks import PixelQNetwork
+
+        net = policy if isinstance(policy, PixelQNetwork) else None
+        was_training = net is not None and net.training
+        env = pixelds.make(self.task, **self.env_options)
+        try:
+            if net is not None:
+                net.eval()
+                policy = greedy_policy(net, self.device)
+            seeds = list(range(seed_start, seed_start + episodes))
+            return run_episodes(env, policy, seeds, gamma=self.gamma, **options)
+        finally:
+            if was_training:
+                net.train()
+            env.close()
+
+
+class Selection:
+    """The best network on the selection seeds so far (ties go to the later one), the network a run
+    with ``eval.valid_episodes`` reports instead of its last. The test seeds never influence it."""
+
+    def __init__(self, evaluator: Evaluator, episodes: int, seed_start: int):
+        self.evaluator, self.episodes, self.seed_start = evaluator, episodes, seed_start
+        self.best: PixelQNetwork | None = None
+        self.scored_updates: int | None = None  # updates of the network scored last
+
+    @property
+    def enabled(self) -> bool:
+        return self.episodes > 0
+
+    def consider(self, net: PixelQNetwork, state) -> float | None:
+        """Score ``net`` (once per update count) and keep a copy if it is the best; the score, or None
+        when there was nothing new to score. ``state`` holds the best score and when it was made."""
+        import copy
+
+        if not self.enabled or self.scored_updates == state.updates:
+            return None
+        score = self.evaluator.run(net, self.seed_start, self.episodes)["pc_success"] / 100.0
+        self.scored_updates = state.updates
+        if state.best_valid is None or score >= state.best_valid:
+            state.best_valid, state.best_episode, state.best_updates = score, state.episode, state.updates
+            self.best = copy.deepcopy(net).eval()
+        return score
+
+
+def final_evaluation(
+    evaluator: Evaluator, cfg, net: PixelQNetwork, selection: Selection, state, checkpoint: Path
+) -> dict:
+    """The test-seed evaluation of the network a run reports (``network``: the best on the selection
+    seeds, else the last; ``checkpoint``: its folder), with the expert on the same seeds; with selection,
+    the last network's test score beside it. ``cfg`` is the run's config, ``state`` its counters."""
+    ev = cfg.eval
+    if ev.final_episodes <= 0:
+        return {"n_episodes": 0}
+    best = selection.best
+    summary = evaluator.run(best or net, ev.seed_start, ev.final_episodes)
+    expert = evaluator.run(expert_policy, ev.seed_start, ev.final_episodes)
+    summary["expert"] = {k: v for k, v in expert.items() if k != "episodes"}
+    summary["task"] = cfg.task
+    summary["network"] = "last" if best is None else "best"
+    summary["checkpoint"] = str(checkpoint if best is None else checkpoint / "best")
+    if best is not None:
+        # When the last network is the selected one, its test score is already known.
+        same = state.best_updates == state.updates
+        last = summary if same else evaluator.run(net, ev.seed_start, ev.final_episodes)
+        summary["selection"] = {
+            "episode": state.best_episode, "updates": state.best_updates, "valid_success": state.best_valid,
+            "valid_episodes": ev.valid_episodes, "valid_seed_start": ev.valid_seed_start,
+            "last_pc_success": last["pc_success"], "last_checkpoint": str(checkpoint),
+        }  # fmt: skip
+    return summary
+
+
 def _trace_step(before: tuple[dict, dict], action: np.ndarray, obs: dict, info: dict) -> dict:
     obs0, info0 = before
     row, col = int(action[0]), int(action[1])

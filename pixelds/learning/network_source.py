@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pixelds.data.hub import looks_like_repo_id
 from pixelds.errors import PixeldsError
-from pixelds.learning.datasets import looks_like_repo_id
 from pixelds.learning.networks.checkpoint import CONFIG_FILE, WEIGHTS_FILE, read_checkpoint_config
 from pixelds.learning.run_dir import find_network
 
@@ -26,6 +26,14 @@ def resolve_network(source: str | Path, revision: str | None = None) -> Path:
         return download_network(str(source), revision)
     except PixeldsError as exc:
         raise PixeldsError(f"no local folder {source}, and {exc}") from None
+
+
+def resolve_init(source: str) -> Path:
+    """The network folder of a recipe's ``init:``; a problem is one line that names the key."""
+    try:
+        return resolve_network(source)
+    except (ValueError, PixeldsError) as exc:
+        raise PixeldsError(f"init: {exc}") from None
 
 
 def download_network(repo_id: str, revision: str | None = None) -> Path:

@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import torch
 
+from pixelds.errors import PixeldsError
 from pixelds.learning.networks import argmax_actions
+
+if TYPE_CHECKING:
+    from pixelds.learning.config import TrainConfig
 
 
 def states_to_tensors(
@@ -54,3 +60,21 @@ def select_actions(
     for i in np.flatnonzero(take_expert):
         actions[i] = np.asarray(expert_actions[i], dtype=np.int64)
     return actions, take_expert
+
+
+def resolve_exploration(cfg: TrainConfig) -> str:
+    """The online exploration mode (the algorithm's own under ``auto``), refused where it needs a live
+    expert that ``online.expert_access: false`` takes away."""
+    from pixelds.learning.algorithms import ALGORITHMS
+
+    algo = ALGORITHMS[cfg.algo.name]
+    mode = algo.exploration if cfg.online.exploration == "auto" else cfg.online.exploration
+    if cfg.online.episodes > 0 and not cfg.online.expert_access:
+        needs = algo.online_needs(mode)
+        if needs:
+            raise PixeldsError(
+                f"algorithm {algo.name} online needs a live expert ({'; '.join(needs)}), but "
+                "online.expert_access is false; enable it, or pick another algorithm"
+                + (" or online.exploration=noise" if mode == "guided" else "")
+            )
+    return mode

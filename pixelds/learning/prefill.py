@@ -12,16 +12,22 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from pixelds.data.hub import looks_like_repo_id
 from pixelds.data.reading import decode_depth_maps, stored_columns
+from pixelds.data.spec import check_format
 from pixelds.env.action_space import ActionSpace
 from pixelds.errors import PixeldsError
 from pixelds.learning.augment import Episode
 from pixelds.learning.buffer import ReplayBuffer
+
+if TYPE_CHECKING:
+    from pixelds.learning.config import TrainConfig
 
 COLUMNS = [
     "episode_index",
@@ -45,7 +51,7 @@ def resolve_dataset(source: str | Path) -> Path:
     if p.is_dir():
         return p
     text = str(source)
-    if p.exists() or text.count("/") != 1 or text.startswith((".", "/")):
+    if p.exists() or not looks_like_repo_id(text):
         raise PixeldsError(f"dataset {text!r} is not a folder here and not a Hub repo id (user/name)")
     from pixelds.data.lerobot_compat import download_dataset
 
@@ -97,10 +103,11 @@ def load_dataset_episodes(root: Path) -> DatasetEpisodes:
     if not meta_path.is_file():
         raise PixeldsError(f"{root} is not a pixelds dataset (no meta/pixelds.json)")
     meta = json.loads(meta_path.read_text())
+    check_format(meta, root)
     files = sorted((root / "data").glob("chunk-*/file-*.parquet"))
     if not files:
         raise PixeldsError(f"{root} has no data files")
-    stored = [stored_columns(COLUMNS, pq.read_schema(f).names) for f in files]  # either storage schema
+    stored = [stored_columns(COLUMNS, pq.read_schema(f).names) for f in files]
     tables = [pq.read_table(f, columns=list(c.values())) for f, c in zip(files, stored, strict=True)]
     cols = {name: [t.column(c[name]) for t, c in zip(tables, stored, strict=True)] for name in COLUMNS}
 
@@ -152,50 +159,78 @@ def selected_episodes(data: DatasetEpisodes, split: str = "train", max_episodes:
     return chosen[:max_episodes]
 
 
+def build_buffer(
+    cfg: TrainConfig, roots: list[str], copies: Callable[[Episode], list[Episode]]
+) -> tuple[ReplayBuffer, dict]:
+    """The replay buffer of a run, pre-filled from its datasets (``roots``, one per ``cfg.datasets``
+    entry, each read once), and the pre-fill report. The permanent part is sized to hold every
+    permanent dataset's chosen episodes and their ``augment.copies`` copies."""
+    loaded = [load_dataset_episodes(resolve_dataset(r)) for r in roots]
+    chosen = [
+        selected_episodes(data, ds.split, ds.max_episodes)
+        for ds, data in zip(cfg.datasets, loaded, strict=True)
+    ]
+    permanent = sum(
+        sum(b - a for a, b in ranges) * (1 + cfg.augment.copies)
+        for ds, ranges in zip(cfg.datasets, chosen, strict=True)
+        if ds.permanent
+    )
+    buffer = ReplayBuffer(
+        max(cfg.buffer.capacity, permanent + 1024),
+        cfg.env.action_space,
+        permanent=permanent,
+        prioritized=cfg.buffer.prioritized,
+        seed=cfg.seed,
+    )
+    report = {"episodes": 0, "transitions": 0, "copy_transitions": 0, "sources": []}
+    for ds, data, ranges in zip(cfg.datasets, loaded, chosen, strict=True):
+        r = prefill(buffer, data, cfg.task, ranges, permanent=ds.permanent, copies=copies, name=ds.path)
+        for key in ("episodes", "transitions", "copy_transitions"):
+            report[key] += r[key]
+        report["sources"].append(r["source"])
+    return buffer, report
+
+
 def prefill(
     buffer: ReplayBuffer,
-    sources: list[str | Path | DatasetEpisodes],
+    data: DatasetEpisodes,
     task: str,
+    ranges: list[tuple[int, int]],
     permanent: bool = False,
-    max_episodes: int | None = None,
-    split: str = "train",
     copies: Callable[[Episode], list[Episode]] | None = None,
+    name: str | None = None,
 ) -> dict:
-    """Add the ``split`` episodes of each dataset (a source, or one already loaded) to ``buffer``;
-    returns counts per source. ``max_episodes`` caps the episodes taken over all sources.
+    """Add the episodes of ``data`` at the frame ``ranges`` (from :func:`selected_episodes`) to
+    ``buffer``; the counts.
 
     ``copies`` (e.g. SE(2) augmentation) makes extra episodes from each one, stored beside it; the
     report counts dataset episodes and transitions, and the copies' transitions as ``copy_transitions``.
     """
-    report = {"episodes": 0, "transitions": 0, "copy_transitions": 0, "sources": []}
-    for src in sources:
-        data = src if isinstance(src, DatasetEpisodes) else load_dataset_episodes(resolve_dataset(src))
-        root = data.root
-        name = str(root if isinstance(src, DatasetEpisodes) else src)
-        check_compatible(data.meta, task, buffer.space, name)
-        left = None if max_episodes is None else max(0, max_episodes - report["episodes"])
-        n_ep = n_tr = 0
-        for a, b in selected_episodes(data, split, left):
-            sl = slice(a, b)
-            t = b - a - 1  # the last frame is the state after the final action
-            episode = Episode(
-                depth=data.depth[sl],
-                in_hand=data.in_hand[sl],
-                holding=data.holding[sl],
-                action=data.action[a : b - 1],
-                expert_action=data.expert_action[sl],
-                reward=data.reward[a : b - 1],
-                tau=data.tau[sl],
-                terminal=bool(data.is_terminal[b - 1]),
-                is_expert=data.is_expert[a : b - 1],
-            )
-            extra = copies(episode) if copies is not None else []
-            for ep in (episode, *extra):
-                buffer.add_episode(**vars(ep), permanent=permanent)
-            n_ep += 1
-            n_tr += t
-            report["copy_transitions"] += t * len(extra)
-        report["episodes"] += n_ep
-        report["transitions"] += n_tr
-        report["sources"].append({"source": name, "root": str(root), "episodes": n_ep, "transitions": n_tr})
+    report = {"episodes": 0, "transitions": 0, "copy_transitions": 0}
+    root = data.root
+    name = name or str(root)
+    check_compatible(data.meta, task, buffer.space, name)
+    n_ep = n_tr = 0
+    for a, b in ranges:
+        sl = slice(a, b)
+        t = b - a - 1  # the last frame is the state after the final action
+        episode = Episode(
+            depth=data.depth[sl],
+            in_hand=data.in_hand[sl],
+            holding=data.holding[sl],
+            action=data.action[a : b - 1],
+            expert_action=data.expert_action[sl],
+            reward=data.reward[a : b - 1],
+            tau=data.tau[sl],
+            terminal=bool(data.is_terminal[b - 1]),
+            is_expert=data.is_expert[a : b - 1],
+        )
+        extra = copies(episode) if copies is not None else []
+        for ep in (episode, *extra):
+            buffer.add_episode(**vars(ep), permanent=permanent)
+        n_ep += 1
+        n_tr += t
+        report["copy_transitions"] += t * len(extra)
+    report["episodes"], report["transitions"] = n_ep, n_tr
+    report["source"] = {"source": name, "root": str(root), "episodes": n_ep, "transitions": n_tr}
     return report

@@ -32,16 +32,22 @@ import shutil
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from pixelds.atomic import write_text_atomic
 from pixelds.errors import PixeldsError
 from pixelds.typed_config import ConfigError, from_dict, to_dict
 
 if TYPE_CHECKING:
+    import numpy as np
+    import torch
+
     from pixelds.learning.config import TrainConfig
+    from pixelds.learning.networks import PixelQNetwork
 
 # How a run is named or executes, or the sweep around it, not what it computes: a resume may change these
 # (fewer threads on a busy box; a variant renamed, or one added to the recipe since, its own overrides
@@ -70,6 +76,38 @@ METRIC_FIELDS = [
     "eval_success", "eval_episodes", "valid_success", "wall_s",
 ]  # fmt: skip
 KEEP_CHECKPOINTS = 2
+
+
+@dataclass
+class TrainerState:
+    """The counters a checkpoint holds (``state.json``'s ``trainer``)."""
+
+    phase: str = "pretrain"  # pretrain -> online -> done
+    pretrain_updates: int = 0
+    episode: int = 0  # online episodes finished
+    env_steps: int = 0
+    updates: int = 0  # all gradient updates (pretrain + online)
+    wall_s: float = 0.0
+    best_valid: float | None = None  # best success on the selection seeds so far (eval.valid_episodes)
+    best_episode: int | None = None  # online episode after which that network was scored
+    best_updates: int | None = None  # and the gradient updates it had had
+
+
+@dataclass
+class Checkpoint:
+    """Everything a resume restores: the networks (``best`` only with selection), the optimizer and the
+    random states, the counters, and the buffer when the run saves it."""
+
+    state: TrainerState
+    network: PixelQNetwork
+    optimizer: dict
+    torch_rng: torch.Tensor
+    numpy_rng: dict
+    augment_rng: dict
+    target: PixelQNetwork | None = None
+    best: PixelQNetwork | None = None
+    buffer: dict[str, np.ndarray] | None = None
+    facts: dict = field(default_factory=dict)  # task, env, run: what the networks' config.json say
 
 
 class RunDir:
@@ -137,7 +175,7 @@ class RunDir:
         if self.root.exists() and any(q.name != ".lock" for q in self.root.iterdir()):
             raise PixeldsError(f"{self.root} is not empty and is not a pixelds run folder")
         self.root.mkdir(parents=True, exist_ok=True)
-        _write_atomic(self.config_path, yaml.safe_dump(to_dict(config), sort_keys=False))
+        write_text_atomic(self.config_path, yaml.safe_dump(to_dict(config), sort_keys=False))
 
     def relabel(self, name: str) -> bool:
         """Give the stored config the recipe's run name (a variant or recipe renamed since), so that
@@ -146,7 +184,7 @@ class RunDir:
         if stored.get("name") == name:
             return False
         stored["name"] = name
-        _write_atomic(self.config_path, yaml.safe_dump(stored, sort_keys=False))
+        write_text_atomic(self.config_path, yaml.safe_dump(stored, sort_keys=False))
         return True
 
     # ------------------------------------------------------------------ metrics
@@ -178,7 +216,7 @@ class RunDir:
         w = csv.DictWriter(buf, fieldnames=METRIC_FIELDS)
         w.writeheader()
         w.writerows(rows)
-        _write_atomic(self.metrics_path, buf.getvalue())
+        write_text_atomic(self.metrics_path, buf.getvalue())
 
     # ------------------------------------------------------------------ checkpoints
     def latest_checkpoint(self, require: tuple[str, ...] = ("network",)) -> Path | None:
@@ -215,6 +253,60 @@ class RunDir:
         latest = pointer.read_text().strip() if pointer.is_file() else None
         return sorted(done, key=lambda p: p.name != latest)  # stable: the rest stay newest first
 
+    def write_checkpoint(self, ckpt: Checkpoint) -> Path:
+        """``ckpt`` as ``checkpoints/ckpt-<updates>-<episode>`` (written whole or not at all)."""
+        import numpy as np
+        import torch
+
+        from pixelds.learning.networks import save_network
+
+        def write(folder: Path) -> None:
+            for part in ("network", "target", "best"):
+                net = getattr(ckpt, part)
+                if net is not None:
+                    save_network(net, folder / part, **ckpt.facts)
+            torch.save({"optimizer": ckpt.optimizer, "torch_rng": ckpt.torch_rng}, folder / "optim.pt")
+            meta = {
+                "trainer": asdict(ckpt.state),
+                "numpy_rng": ckpt.numpy_rng,
+                "augment_rng": ckpt.augment_rng,
+            }
+            (folder / "state.json").write_text(json.dumps(meta, indent=2))
+            if ckpt.buffer is not None:
+                np.savez(folder / "buffer.npz", **ckpt.buffer)
+
+        s = ckpt.state
+        return self.save_checkpoint(f"ckpt-{s.updates:09d}-{s.episode:07d}", write)
+
+    def restore_checkpoint(self, into: Checkpoint) -> bool:
+        """Load the newest intact checkpoint into ``into`` (its networks are filled in place); False if
+        there is none. Damaged newer ones are set aside."""
+        import copy
+
+        import numpy as np
+        import torch
+
+        from pixelds.learning.networks import load_weights
+
+        folder = self.latest_checkpoint(("network", "target") if into.target is not None else ("network",))
+        if folder is None:
+            return False
+        self.set_aside_after(folder)
+        load_weights(into.network, folder / "network")
+        if into.target is not None:
+            load_weights(into.target, folder / "target")
+        if (folder / "best").exists():
+            into.best = load_weights(copy.deepcopy(into.network), folder / "best").eval()
+        blob = torch.load(folder / "optim.pt", weights_only=False)
+        into.optimizer, into.torch_rng = blob["optimizer"], blob["torch_rng"]
+        meta = json.loads((folder / "state.json").read_text())
+        into.state = TrainerState(**meta["trainer"])
+        into.numpy_rng, into.augment_rng = meta["numpy_rng"], meta["augment_rng"]
+        if (folder / "buffer.npz").is_file():
+            with np.load(folder / "buffer.npz") as z:
+                into.buffer = {k: z[k] for k in z.files}
+        return True
+
     def set_aside_after(self, checkpoint: Path) -> None:
         """Move the checkpoints newer than ``checkpoint`` (damaged ones a resume passed over) to
         ``checkpoints/damaged/``, so that new checkpoints never compete with them."""
@@ -235,7 +327,7 @@ class RunDir:
         final = self.checkpoints / name
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)
-        _write_atomic(self.checkpoints / "LATEST", name + "\n")
+        write_text_atomic(self.checkpoints / "LATEST", name + "\n")
         done = sorted(p for p in self.checkpoints.iterdir() if p.is_dir() and p.name.startswith("ckpt-"))
         for old in done[:-KEEP_CHECKPOINTS]:
             if old != final:
@@ -246,23 +338,30 @@ class RunDir:
 
     def write_json(self, name: str, obj: Any) -> Path:
         path = self.root / name
-        _write_atomic(path, json.dumps(obj, indent=2) + "\n")
+        write_text_atomic(path, json.dumps(obj, indent=2) + "\n")
         return path
 
 
 def find_network(path: str | Path) -> Path:
     """The network folder inside a run, a checkpoint, or the folder itself.
 
-    For a run or a checkpoint that selected a network on the selection seeds (``best/``) it is that one,
-    the network the run reports; ``CHECKPOINT/network`` names the last one.
+    For a run it is the network the run reports: the one its ``eval_info.json`` names (``network``:
+    ``best`` on the selection seeds, or ``last``) in its latest checkpoint; before the final evaluation,
+    the best so far where selection keeps one. ``CHECKPOINT/network`` names the last one.
     """
     path = Path(path)
     if (path / "config.json").is_file() and (path / "model.safetensors").is_file():
         return path
-    latest = path if (path / "network/config.json").is_file() else RunDir(path).latest_checkpoint()
-    if latest is not None:
-        return latest / "best" if (latest / "best/config.json").is_file() else latest / "network"
-    raise ValueError(f"{path}: no network checkpoint here (expected config.json + model.safetensors)")
+    if (path / "network/config.json").is_file():  # a checkpoint folder
+        return path / "best" if (path / "best/config.json").is_file() else path / "network"
+    latest = RunDir(path).latest_checkpoint()
+    if latest is None:
+        raise ValueError(f"{path}: no network checkpoint here (expected config.json + model.safetensors)")
+    info = path / "eval_info.json"
+    reported = json.loads(info.read_text()).get("network") if info.is_file() else None
+    if reported is None:
+        reported = "best" if (latest / "best/config.json").is_file() else "last"
+    return latest / ("best" if reported == "best" else "network")
 
 
 def checkpoint_problem(folder: Path, require: tuple[str, ...] = ("network",)) -> str | None:
@@ -323,12 +422,3 @@ def _fmt(v) -> str:
     if isinstance(v, float):
         return f"{v:.6g}"
     return str(v)
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)

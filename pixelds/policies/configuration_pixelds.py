@@ -37,7 +37,9 @@ class PixeldsConfig(PreTrainedConfig):
     config: dict[str, Any] = field(default_factory=dict)  # the NetworkConfig, as in a pixelds checkpoint
     num_parameters: int = 0
     torch_version: str = ""
-    extra: dict[str, Any] = field(default_factory=dict)  # task and env options the network was trained on
+    task: str | None = None  # the task the network was trained on
+    env: dict[str, Any] = field(default_factory=dict)  # its env options, the action space included
+    run: str | None = None
     lr: float = 1e-3  # only for LeRobot's optimizer preset
 
     @classmethod
@@ -50,7 +52,9 @@ class PixeldsConfig(PreTrainedConfig):
             config=meta["config"],
             num_parameters=int(meta.get("num_parameters", 0)),
             torch_version=str(meta.get("torch_version", "")),
-            extra=dict(meta.get("extra", {})),
+            task=meta.get("task"),
+            env=dict(meta.get("env") or {}),
+            run=meta.get("run"),
             input_features={
                 DEPTH: PolicyFeature(type=FeatureType.VISUAL, shape=(1, p, p)),
                 IN_HAND: PolicyFeature(type=FeatureType.VISUAL, shape=(1, s, s)),

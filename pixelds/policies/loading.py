@@ -76,10 +76,8 @@ def load_policy(
     folder = resolve_network(source, revision)
     read_checkpoint_config(folder)  # a clear error for a folder that holds no pixelds network
     meta = json.loads((folder / CONFIG_FILE).read_text())
-    extra = meta.get("extra") or {}
-    task = extra.get("task")
+    task = meta.get("task")
     if not task:
         raise ValueError(f"{folder}: the network does not say which task it was trained on")
     net = load_network(folder, device=device).eval()
-    env_config = {**extra.get("env", {}), **net.config.action_space.as_dict()}
-    return Policy(network=net, task=task, env_config=env_config, source=str(source), folder=folder)
+    return Policy(network=net, task=task, env_config=dict(meta["env"]), source=str(source), folder=folder)

@@ -42,8 +42,9 @@ def _reported_eval(run: Path) -> dict:
 def _check_reported(run: Path, info: dict, folder: Path) -> None:
     """The network found in the run must be the one eval_info.json evaluated."""
     reported = Path(info.get("checkpoint", ""))
-    want = reported.parts[-2:] if reported.name == "best" else (reported.name, "network")
-    if folder.parts[-2:] != tuple(want):
+    best = info.get("network") == "best"
+    want = (reported.parent.name, "best") if best else (reported.name, "network")
+    if folder.parts[-2:] != want:
         raise PixeldsError(
             f"{run}: its latest checkpoint ({folder.relative_to(run)}) is not the network eval_info.json "
             f"reports ({reported}); was the run trained further after its evaluation?"
@@ -73,12 +74,11 @@ def stage_policy(
     _check_reported(run, info, folder)
     stored = json.loads((folder / "config.json").read_text())
     net = load_network(folder)
-    extra = {k: v for k, v in (stored.get("extra") or {}).items() if k in ("task", "env")}
     train_config = load_yaml(run / "config.yaml")
-    extra.setdefault("task", train_config.get("task"))
+    task = stored.get("task") or train_config.get("task")
 
     out.mkdir(parents=True, exist_ok=True)
-    policy = PixeldsPolicy(PixeldsConfig.from_meta(network_meta(net, extra)))
+    policy = PixeldsPolicy(PixeldsConfig.from_meta(network_meta(net, task, stored.get("env"))))
     policy.network.load_state_dict(net.state_dict())
     policy.save_pretrained(out)  # config.json + model.safetensors through LeRobot's HubMixin
     (out / "train_config.yaml").write_text(yaml.safe_dump(train_config, sort_keys=False))
@@ -88,7 +88,7 @@ def stage_policy(
         shutil.copy(RunDir(run).metrics_path, out / "metrics.csv")
         groups = group_runs([load_run(run)])
         metric = "eval" if any(r.eval_points for rs in groups.values() for r in rs) else "loss"
-        plot_curves(groups, out / CURVE_NAME, metric=metric, title=f"{repo_id}: {extra['task']}")
+        plot_curves(groups, out / CURVE_NAME, metric=metric, title=f"{repo_id}: {task}")
         curve = CURVE_NAME
 
     datasets = dataset_facts(train_config)
@@ -104,7 +104,7 @@ def stage_policy(
     algorithm = ALGORITHMS[str((train_config.get("algo") or {}).get("name"))]
     facts = CardFacts(
         repo_id=repo_id,
-        task=extra["task"],
+        task=task,
         arch=net.config.arch,
         num_parameters=net.num_parameters(),
         algo=algorithm.name,

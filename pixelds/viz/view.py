@@ -199,7 +199,7 @@ def episode_page(root: str | Path, episode: int = 0, policy=None) -> str:
 
 def write_page(root: str | Path, out: str | Path, episode: int = 0, policy=None) -> Path:
     """Write :func:`episode_page` to ``out`` (atomically: a crash leaves no half-written page)."""
-    from pixelds.data.layout import atomic_path
+    from pixelds.atomic import atomic_path
 
     out = Path(out)
     if not out.parent.exists():

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pixelds.atomic import write_text_atomic
 from pixelds.data.cards.preview import render_preview
 from pixelds.data.cards.templates import (
     TEMPLATES_DIR,
@@ -37,7 +38,7 @@ from pixelds.data.cards.templates import (
     render_template,
 )
 from pixelds.data.features import FPS, HELD_AS, feature_table, stored_name
-from pixelds.data.layout import DatasetPaths, atomic_path, parquet_files, read_json, writer_lock
+from pixelds.data.layout import DatasetPaths, parquet_files, read_json, writer_lock
 from pixelds.data.spec import check_format
 from pixelds.errors import PixeldsError
 
@@ -453,11 +454,6 @@ def card_marker(text: str) -> dict | None:
 
 
 # ----------------------------------------------------------------------------- writing
-def write_text_atomic(path: Path, text: str) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-
-
 @dataclass(frozen=True)
 class CardResult:
     readme: Path

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from pixelds.data.layout import atomic_path
+from pixelds.atomic import atomic_path
 from pixelds.data.reading import read_episode
 
 

@@ -21,7 +21,7 @@ from .config import (
     network_config,
 )
 from .equi_unet import EquiUNetQNetwork
-from .factory import REGISTRY, build_network
+from .factory import build_network
 from .fcn import FCNQNetwork
 from .rotation import padded_size, rotate_batch, rotation_angles
 from .unet import UNetQNetwork
@@ -32,7 +32,6 @@ __all__ = [
     "EquiUNetQNetwork",
     "FCNConfig",
     "FCN_ARCHITECTURES",
-    "REGISTRY",
     "FCNQNetwork",
     "NetworkConfig",
     "PixelQNetwork",

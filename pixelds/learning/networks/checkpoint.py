@@ -30,12 +30,19 @@ WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "config.json"
 
 
-def save_network(net: PixelQNetwork, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
-    """Write ``net`` to the folder ``path`` (created if needed); ``extra`` is stored in config.json."""
+def save_network(
+    net: PixelQNetwork,
+    path: str | Path,
+    task: str | None = None,
+    env: dict | None = None,
+    run: str | None = None,
+) -> Path:
+    """Write ``net`` to the folder ``path`` (created if needed), with the task, env options and run it was
+    trained in (see :func:`network_meta`)."""
     folder = Path(path)
     folder.mkdir(parents=True, exist_ok=True)
     save_weights(net, folder / WEIGHTS_FILE)
-    (folder / CONFIG_FILE).write_text(json.dumps(network_meta(net, extra), indent=2) + "\n")
+    (folder / CONFIG_FILE).write_text(json.dumps(network_meta(net, task, env, run), indent=2) + "\n")
     return folder
 
 
@@ -45,16 +52,22 @@ def save_weights(net: PixelQNetwork, file: str | Path) -> None:
     save_file(state, str(file), metadata={"format": FORMAT, "arch": net.config.arch})
 
 
-def network_meta(net: PixelQNetwork, extra: dict[str, Any] | None = None) -> dict[str, Any]:
-    """What config.json says about ``net``: format tag and version, architecture, full config."""
+def network_meta(
+    net: PixelQNetwork, task: str | None = None, env: dict | None = None, run: str | None = None
+) -> dict[str, Any]:
+    """What config.json says about ``net``: format tag and version, architecture, full config, and the
+    task and env options it acts in. ``env`` holds the action space too, so that ``pixelds.make(task,
+    **env)`` is the environment the network was trained for, with nothing to merge."""
     return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "arch": net.config.arch,
         "config": net.config.to_dict(),
+        "task": task,
+        "env": {**(env or {}), **net.config.action_space.as_dict()},
+        "run": run,
         "num_parameters": net.num_parameters(),
         "torch_version": torch.__version__,
-        "extra": extra or {},
     }
 
 

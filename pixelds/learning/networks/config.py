@@ -11,20 +11,41 @@ from __future__ import annotations
 import dataclasses
 import typing
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 from pixelds.env.action_space import ActionSpace
 from pixelds.typed_config import ConfigError, from_dict
 
-# The four architectures of the thesis (3.3 and 4.4.1) and the fast variants, with one line each.
-ARCHITECTURES: dict[str, str] = {
-    "fcn_inhand": "(a) FCN + expanded in-hand feature map (thesis 4.4.1, Fig. 4.3a)",
-    "fcn_inhand_global": "(b) FCN + expanded in-hand and global feature maps (thesis 4.4.1, Fig. 4.3b)",
-    "fcn_dynamic": "(c) FCN + dynamic filter (thesis 4.4.1, Fig. 4.3c)",
-    "fcn_dynamic_pyramid": "(d) dynamic filter + input pyramid, the proposed network (thesis 3.3, Fig. 3.1)",
-    "unet": "fast U-Net over the unrotated heightmap, one output channel per rotation, FiLM-conditioned",
-    "equi_unet": "rotation-equivariant U-Net (C_2R steerable filters, e2cnn), R channels from the group",
-}
+
+@dataclass(frozen=True)
+class Architecture:
+    """One ``network.arch``: its one-line summary, its config class and the network class it builds."""
+
+    name: str
+    summary: str
+    config: type[NetworkConfig]
+    network: type
+
+
+# Filled by @register_architecture on each network class, so that an architecture is declared once:
+# the thesis's four (3.3 and 4.4.1) in fcn.py, ``unet`` and ``equi_unet`` in their modules.
+ARCHITECTURES: dict[str, Architecture] = {}
+
+
+def register_architecture(config: type[NetworkConfig], **summaries: str):
+    """Class decorator: the network class builds every architecture named in ``summaries`` (name ->
+    one-line summary), each configured by ``config``."""
+
+    def register(network: type) -> type:
+        for name, summary in summaries.items():
+            if name in ARCHITECTURES:
+                raise ValueError(f"architecture {name!r} is registered twice")
+            ARCHITECTURES[name] = Architecture(name, summary, config, network)
+        return network
+
+    return register
+
+
 FCN_ARCHITECTURES = ("fcn_inhand", "fcn_inhand_global", "fcn_dynamic", "fcn_dynamic_pyramid")
 ROTATION_MODES = ("batched", "loop")
 ACTION_SPACE_KEYS = ("pixels", "num_rotations", "in_hand_size")
@@ -39,8 +60,6 @@ class NetworkConfig:
     the rotated input and an empty in-hand image all stay exactly 0.
     """
 
-    ARCHS: ClassVar[tuple[str, ...]] = ()
-
     arch: str = ""
     pixels: int = 90  # heightmap is pixels x pixels
     num_rotations: int = 8  # R; rotation index i means gripper yaw i * pi / R
@@ -48,8 +67,10 @@ class NetworkConfig:
     height_scale: float = 0.1
 
     def __post_init__(self) -> None:
-        if self.arch not in self.ARCHS:
-            raise ValueError(f"arch: {type(self).__name__} is for {', '.join(self.ARCHS)}, not {self.arch!r}")
+        known = ARCHITECTURES.get(self.arch)
+        if known is None or type(self) is not known.config:
+            mine = [a.name for a in ARCHITECTURES.values() if a.config is type(self)]
+            raise ValueError(f"arch: {type(self).__name__} is for {', '.join(mine)}, not {self.arch!r}")
         if self.pixels < 16:
             raise ValueError(f"pixels: must be >= 16, got {self.pixels}")
         if self.num_rotations < 1:
@@ -75,13 +96,13 @@ class NetworkConfig:
         if "arch" not in data:
             raise ConfigError(f"{path}.arch: required key is missing")
         arch = data["arch"]
-        cls = CONFIG_CLASSES.get(arch) if isinstance(arch, str) else None
-        if cls is None:
+        known = ARCHITECTURES.get(arch) if isinstance(arch, str) else None
+        if known is None:
             raise ConfigError(
                 f"{path}.arch: unknown architecture {arch!r}; choose one of "
                 + ", ".join(sorted(ARCHITECTURES))
             )
-        return from_dict(cls, dict(data), path)
+        return from_dict(known.config, dict(data), path)
 
     # A recipe's network section: the action space is the env's (TrainConfig fills it in), so setting it
     # here too would make two sources for one fact.
@@ -108,8 +129,6 @@ class NetworkConfig:
 class FCNConfig(NetworkConfig):
     """The thesis's FCNs, which rotate the input once per gripper yaw."""
 
-    ARCHS: ClassVar[tuple[str, ...]] = FCN_ARCHITECTURES
-
     arch: str = "fcn_dynamic_pyramid"
     # Run the R rotations as one batch of B*R images, or loop over rotations (the loop exists to
     # measure what batching buys; both give the same numbers).
@@ -127,8 +146,6 @@ class UNetConfig(NetworkConfig):
 
     ``dueling``: Q = V(x, y) + A(x, y, r) - mean_r A, else one plain output channel per rotation.
     """
-
-    ARCHS: ClassVar[tuple[str, ...]] = ("unet",)
 
     arch: str = "unet"
     unet_channels: int = 16
@@ -155,8 +172,6 @@ class EquiUNetConfig(UNetConfig):
     a FiLM shift before it can push a whole decoder level below zero, where the map goes flat.
     """
 
-    ARCHS: ClassVar[tuple[str, ...]] = ("equi_unet",)
-
     arch: str = "equi_unet"
     stage_head: bool = False
     leak: float = 0.1
@@ -170,14 +185,6 @@ class EquiUNetConfig(UNetConfig):
                 f"unet_channels: equi_unet needs a multiple of 2 * num_rotations = {2 * self.num_rotations} "
                 f"(the channels of one regular field), got {self.unet_channels}"
             )
-
-
-CONFIG_CLASSES: dict[str, type[NetworkConfig]] = {
-    **{arch: FCNConfig for arch in FCN_ARCHITECTURES},
-    "unet": UNetConfig,
-    "equi_unet": EquiUNetConfig,
-}
-assert set(CONFIG_CLASSES) == set(ARCHITECTURES)
 
 
 def network_config(arch: str, **fields: Any) -> NetworkConfig:

@@ -43,7 +43,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from .base import PixelQNetwork, PrimitiveQNet
-from .config import EquiUNetConfig
+from .config import EquiUNetConfig, register_architecture
 from .rotation import pad_amounts
 from .unet import IN_HAND_EMBED, InHandEmbedding, film_conditioning
 
@@ -239,6 +239,10 @@ def _field_film(x: torch.Tensor, params: torch.Tensor, group_order: int) -> torc
     return x * (1.0 + scale) + shift
 
 
+@register_architecture(
+    EquiUNetConfig,
+    equi_unet="rotation-equivariant U-Net (C_2R steerable filters, e2cnn), R channels from the group",
+)
 class EquiUNetQNetwork(PixelQNetwork):
     """Pick and place equivariant U-Nets (the pick net gets global context only, never the in-hand image)."""
 

@@ -22,7 +22,7 @@ from torch import nn
 
 from .base import PixelQNetwork, PrimitiveQNet
 from .components import DynamicFilterHead, ExpandedFeatureHead, InHandEncoder, SceneEncoder, in_hand_features
-from .config import FCNConfig
+from .config import FCNConfig, register_architecture
 from .rotation import pad_amounts, padded_size, rotate_batch, rotation_angles
 
 # arch -> (head kind, input pyramid)
@@ -85,6 +85,13 @@ class FCNPrimitive(PrimitiveQNet):
         return rotate_batch(self.head(scene, hand), -thetas)
 
 
+@register_architecture(
+    FCNConfig,
+    fcn_inhand="(a) FCN + expanded in-hand feature map (thesis 4.4.1, Fig. 4.3a)",
+    fcn_inhand_global="(b) FCN + expanded in-hand and global feature maps (thesis 4.4.1, Fig. 4.3b)",
+    fcn_dynamic="(c) FCN + dynamic filter (thesis 4.4.1, Fig. 4.3c)",
+    fcn_dynamic_pyramid="(d) dynamic filter + input pyramid, the proposed network (thesis 3.3, Fig. 3.1)",
+)
 class FCNQNetwork(PixelQNetwork):
     """Pick and place FCNs of one of the four thesis architectures."""
 

@@ -25,7 +25,7 @@ from torch import nn
 
 from .base import PixelQNetwork, PrimitiveQNet
 from .components import init_relu_
-from .config import UNetConfig
+from .config import UNetConfig, register_architecture
 from .rotation import pad_amounts
 
 IN_HAND_EMBED = 64
@@ -130,6 +130,10 @@ def _film(x: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
     return x * (1.0 + scale[:, :, None, None]) + shift[:, :, None, None]
 
 
+@register_architecture(
+    UNetConfig,
+    unet="fast U-Net over the unrotated heightmap, one output channel per rotation, FiLM-conditioned",
+)
 class UNetQNetwork(PixelQNetwork):
     """Pick and place U-Nets (the pick net gets global context only, never the in-hand image)."""
 

@@ -5,7 +5,7 @@ episodes of a (task, count) point over its seeds for a 95% Wilson interval, and 
 parallel-jaw stack-block-pyramid reference (Equivariant Transporter and Transporter, Huang et al. 2022)
 beside it. Prints the markdown table it writes next to the PNG.
 
-    .venv/bin/python scripts/plot_demos.py --out results/demos.png
+    .venv/bin/python scripts/studies/plot_demos.py --out results/demos.png
 """
 
 from __future__ import annotations

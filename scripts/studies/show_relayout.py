@@ -2,7 +2,8 @@
 re-laid-out versions (the expert's pick marked), and how many objects are free per tau* (with the next
 state, as training moves them).
 
-    .venv/bin/python scripts/show_relayout.py outputs/datasets/finetune_house_building_4 --out relayout.png
+    .venv/bin/python scripts/studies/show_relayout.py outputs/datasets/finetune_house_building_4 \
+        --out relayout.png
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Online training throughput: env steps/s and updates/s with 1 and 2 simulator processes, and the
 replay buffer's memory per transition.
 
-    python scripts/bench_train.py                       # block_stacking, unet, ~3 minutes
-    python scripts/bench_train.py --arch fcn_dynamic_pyramid --episodes 10
+    python scripts/bench/bench_train.py                       # block_stacking, unet, ~3 minutes
+    python scripts/bench/bench_train.py --arch fcn_dynamic_pyramid --episodes 10
 
 Each configuration runs the real trainer (pre-fill from a small generated dataset, then online
 episodes) and reads the rates off metrics.csv between the first and the last online episode, so

@@ -6,7 +6,7 @@ screenshot (distinct colours, share of non-background pixels), prints the figure
 a picture did not decode or the screenshot is blank.
 
     apt-get install chromium    # once
-    .venv/bin/python scripts/check_view_in_browser.py outputs/datasets/finetune_house_building_4 \
+    .venv/bin/python scripts/check/check_view_in_browser.py outputs/datasets/finetune_house_building_4 \
         --episode 0 --policy results/demos/house_building_4/demos_50/seed-0 \
         --png docs/view_house_building_4.png
 """

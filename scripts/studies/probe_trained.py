@@ -6,7 +6,8 @@ map's actions scored above the expert's (a value-only network's cross-entropy sa
 decoder level of that primitive's network the share of its outputs above zero and their spread, plus
 what the Q head reads (a level near 0% positive or with a tiny spread passes almost no gradient).
 
-    .venv/bin/python scripts/probe_trained.py RUN_A RUN_B --dataset outputs/datasets/finetune_house_building_4
+    .venv/bin/python scripts/studies/probe_trained.py RUN_A RUN_B \
+        --dataset outputs/datasets/finetune_house_building_4
 """
 
 from __future__ import annotations

@@ -5,8 +5,8 @@ Runs the recipe with few offline updates and online episodes in a temporary fold
 evaluation episode) and multiplies them out to the recipe's full budget. Run it alone on the machine:
 the figure is only as quiet as the CPU it was measured on.
 
-    python scripts/time_recipe.py recipes/finetune/house_building_4.yaml
-    python scripts/time_recipe.py recipes/finetune/house_building_3.yaml --updates 300 --episodes 30
+    python scripts/bench/time_recipe.py recipes/finetune/house_building_4.yaml
+    python scripts/bench/time_recipe.py recipes/finetune/house_building_3.yaml --updates 300 --episodes 30
 
 The estimate leans high: the short run's online episodes come from a barely trained network, which
 fails and so takes the full step limit, and every evaluation episode is charged as much as a test

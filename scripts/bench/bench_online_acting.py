@@ -4,7 +4,7 @@ Before the filter cache survived train/eval switches, every switch dropped the 1
 each primitive, and each action expanded them again. Prints ms per action both ways (the old way is
 simulated by dropping the caches), after 5 untimed calls, 40 timed, twice each.
 
-    python scripts/bench_online_acting.py [--threads 2]
+    python scripts/bench/bench_online_acting.py [--threads 2]
 """
 
 from __future__ import annotations

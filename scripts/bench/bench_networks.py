@@ -7,8 +7,13 @@ against an expert action, as in DAgger/ADET) and once with a loss over given act
 as in DQN/Q*). Batches are half pick, half place. Then, for the proposed FCN (d), the batched rotation
 path against a Python loop over rotations, timed alternately so that load drifts hit both alike.
 
-    python scripts/bench_networks.py --device cpu --repeats 3
-    python scripts/bench_networks.py --device cuda --repeats 10 --amp
+    python scripts/bench/bench_networks.py --device cpu --repeats 3
+    python scripts/bench/bench_networks.py --device cuda --repeats 10 --amp
+
+The "GFLOP/s" column is the first batch size's cross-entropy update: its floating-point operations
+(forward and backward, counted by torch's FLOP counter) over its time, and that rate as a share of a
+plain ``conv2d``'s forward and backward (64 channels, 3x3, a 16 x 96 x 96 batch) timed the same way on
+the same CPU: the machine's practical limit, so a regression in the hot path shows as a lower share.
 
 Greedy cells are steady state (``--greedy-warmup`` untimed calls first): an agent selects thousands of
 actions, and networks (c)/(d) pack their big kernel-decoder weight once the same weights come twice
@@ -101,6 +106,28 @@ def update_step(net: PixelQNetwork, batch: int, loss: str, device: torch.device,
         value.backward()
         torch.nn.utils.clip_grad_norm_(params, 10.0)  # as the trainer does (algo.grad_clip)
         opt.step()
+
+    return step
+
+
+def count_flops(step: Step) -> int:
+    """Floating-point operations of one call of ``step`` (forward and backward), by torch's counter."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        step()
+    return counter.get_total_flops()
+
+
+def conv_reference_step(device: torch.device) -> Step:
+    """A plain conv2d forward and backward: what the CPU's convolution kernels reach at best."""
+    x = torch.randn(16, 64, 96, 96, device=device, requires_grad=True)
+    conv = torch.nn.Conv2d(64, 64, 3, padding=1).to(device)
+
+    def step() -> None:
+        conv.zero_grad(set_to_none=True)
+        x.grad = None
+        conv(x).square().mean().backward()
 
     return step
 
@@ -212,11 +239,19 @@ def main() -> None:
         f"amp={args.amp}, compile={args.compile}, MALLOC_MMAP_MAX_={os.environ.get('MALLOC_MMAP_MAX_', '-')}"
     )
     load = OtherLoad()
+    reference = conv_reference_step(device)
+    conv_flops = count_flops(reference)
+    conv_ms = timed({"conv": reference}, device, args.repeats, args.warmup, args.stat)["conv"]
+    conv_rate = conv_flops / conv_ms / 1e6  # GFLOP/s
+    print(
+        f"plain conv2d forward + backward: {conv_flops / 1e9:.1f} GFLOP in {conv_ms:.0f} ms "
+        f"= {conv_rate:.1f} GFLOP/s"
+    )
 
     header = ["arch", "params", "greedy ms"]
     for b in args.batch_sizes:
         header += [f"B{b} CE(all) ms", f"B{b} Huber(q_at) ms"]
-    header.append("others %")
+    header += [f"B{args.batch_sizes[0]} CE GFLOP/s (of conv2d)", "others %"]
     rows = []
     for arch in args.archs:
         load.start()
@@ -232,8 +267,11 @@ def main() -> None:
             )[k]
             for k, fn in steps.items()
         }
+        first = f"{args.batch_sizes[0]}ce"
+        rate = count_flops(steps[first]) / ms[first] / 1e6
         row = [arch, f"{net.num_parameters() / 1e6:.2f}M", f"{ms.pop('greedy'):.1f}"]
-        row += [f"{v:.0f}" for v in ms.values()] + [load.share()]
+        row += [f"{v:.0f}" for v in ms.values()]
+        row += [f"{rate:.1f} ({100 * rate / conv_rate:.0f}%)", load.share()]
         rows.append(row)
         print("  done:", " | ".join(row), flush=True)
         del net, steps

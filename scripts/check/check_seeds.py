@@ -6,9 +6,9 @@ task x architecture x seed this runs a short offline training on a small expert 
 product's own trainer and reports the cross-entropy over its last updates, and it fails (exit 1)
 when any run does not fall below ``--max-fraction`` of the uniform loss.
 
-    .venv/bin/python scripts/check_seeds.py                      # 10 seeds x 2 archs x 2 tasks, BC
-    .venv/bin/python scripts/check_seeds.py --algo adet_qstar --lr 3e-4 --seeds 0 1 2
-    .venv/bin/python scripts/check_seeds.py --archs equi_unet --set network.leak=0.01   # a recipe override
+    .venv/bin/python scripts/check/check_seeds.py                      # 10 seeds x 2 archs x 2 tasks, BC
+    .venv/bin/python scripts/check/check_seeds.py --algo adet_qstar --lr 3e-4 --seeds 0 1 2
+    .venv/bin/python scripts/check/check_seeds.py --archs equi_unet --set network.leak=0.01  # an override
 
 One torch thread per run; about 40 minutes for the default 40 runs on one core of this CPU.
 """

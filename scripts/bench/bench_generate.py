@@ -1,7 +1,7 @@
 """Dataset generation throughput end to end (simulate, write, finalize, merge), with the time split.
 
-    python scripts/bench_generate.py                     # block_stacking, 400 episodes, 1 and 2 workers
-    python scripts/bench_generate.py --task house_building_4 --episodes 100 --workers 2
+    python scripts/bench/bench_generate.py                     # block_stacking, 400 episodes, 1 and 2 workers
+    python scripts/bench/bench_generate.py --task house_building_4 --episodes 100 --workers 2
 
 For each worker count it prints frames per second of the whole command (process start-up included)
 and in steady state (excluding the one-time start-up and the final merge), how busy the single

@@ -1,7 +1,7 @@
 """Expert success, tau* consistency and env throughput per task, with the time split.
 
-    python scripts/bench_env.py                      # 500 episodes per task (about 3 minutes)
-    python scripts/bench_env.py --episodes 50 --tasks block_stacking
+    python scripts/bench/bench_env.py                      # 500 episodes per task (about 3 minutes)
+    python scripts/bench/bench_env.py --episodes 50 --tasks block_stacking
 
 Throughput is expert env steps per second in one process (one core), counting resets, physics,
 heightmap rendering, tau* search and the expert's grounding. The split is measured by timing the
