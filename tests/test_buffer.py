@@ -144,7 +144,8 @@ def small_dataset(tmp_path_factory):
 def test_prefill_from_a_generated_dataset(small_dataset):
     import json
 
-    from pixelds.learning.prefill import load_dataset_episodes, prefill, selected_episodes
+    from pixelds.data.reading import load_dataset_episodes
+    from pixelds.learning.prefill import prefill, selected_episodes
 
     meta = json.loads((small_dataset / "meta/pixelds.json").read_text())
     buf = ReplayBuffer(capacity=500)

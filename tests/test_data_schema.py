@@ -19,11 +19,10 @@ from pixelds.data.features import DEPTH_MAPS
 from pixelds.data.generate import generate
 from pixelds.data.hdf5_export import export_hdf5
 from pixelds.data.hub import push_dataset
-from pixelds.data.reading import decode_depth_maps
+from pixelds.data.reading import decode_depth_maps, load_dataset_episodes
 from pixelds.data.spec import GenerationSpec, format_error
 from pixelds.data.validation import format_report, validate
 from pixelds.errors import PixeldsError
-from pixelds.learning.prefill import load_dataset_episodes
 from pixelds.viz.view import episode_page
 
 SPEC = GenerationSpec(task="block_stacking", env={"num_cubes": 2}, seed_start=7)

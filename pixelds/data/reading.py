@@ -1,4 +1,6 @@
-"""Reading a dataset's stored feature columns back into the arrays ``pixelds generate`` produced.
+"""Reading a dataset's stored feature columns back into the arrays ``pixelds generate`` produced: one
+episode exactly (:func:`read_episode`), every frame in bounded memory (:func:`iter_episode_frames`),
+or the whole dataset in memory for a replay buffer (:func:`load_dataset_episodes`).
 
 :func:`pixelds.data.validation.validate` and the HDF5 export both need the frames exactly as they were
 generated: a content digest is over dtype, shape and bytes, so a column is only accepted when every
@@ -10,13 +12,16 @@ size. The pictures are stored as depth-map images and read back into the in-memo
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from pixelds.data.features import DEPTH_MAPS, feature_table, stored_name
+from pixelds.errors import PixeldsError
 
 LEROBOT_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 BIG_FEATURE = 16  # elements per frame above which a feature is only read by the streaming passes
@@ -213,3 +218,101 @@ def read_episode(
         paths.root / rel, columns=[*cols.values(), "frame_index"], filters=[("episode_index", "==", episode)]
     ).sort_by("frame_index")
     return {n: column_to_numpy(table.column(cols[n]), d, s) for n, (d, s) in shapes.items()}
+
+
+# ----------------------------------------------------------------------------- whole datasets
+EPISODE_COLUMNS = [
+    "episode_index",
+    "observation.depth",
+    "observation.in_hand",
+    "observation.state",
+    "action",
+    "action_expert",
+    "tau_star",
+    "next.reward",
+    "is_expert",
+    "is_last",
+    "is_terminal",
+    "episode_seed",
+]
+
+
+@dataclass
+class DatasetEpisodes:
+    """All episodes of one dataset as arrays (heights in metres)."""
+
+    root: Path
+    meta: dict
+    episode_index: np.ndarray  # (F,) per frame
+    depth: np.ndarray
+    in_hand: np.ndarray
+    holding: np.ndarray
+    action: np.ndarray
+    expert_action: np.ndarray
+    tau: np.ndarray
+    reward: np.ndarray
+    is_expert: np.ndarray
+    is_last: np.ndarray
+    is_terminal: np.ndarray
+    seed: np.ndarray
+
+    def episodes(self) -> list[tuple[int, int]]:
+        """(start, stop) frame ranges per episode, in order."""
+        ep = self.episode_index
+        cuts = np.flatnonzero(np.diff(ep)) + 1
+        starts = np.concatenate([[0], cuts])
+        stops = np.concatenate([cuts, [len(ep)]])
+        return list(zip(starts.tolist(), stops.tolist(), strict=True))
+
+
+def load_dataset_episodes(root: Path) -> DatasetEpisodes:
+    """Every frame of a dataset as arrays in memory, read column by column with pyarrow (a
+    LeRobotDataset ``__getitem__`` per frame would be ~100x slower for a buffer fill)."""
+    import pyarrow.parquet as pq
+
+    from pixelds.data.spec import check_format
+
+    meta_path = root / "meta/pixelds.json"
+    if not meta_path.is_file():
+        raise PixeldsError(f"{root} is not a pixelds dataset (no meta/pixelds.json)")
+    meta = json.loads(meta_path.read_text())
+    check_format(meta, root)
+    files = sorted((root / "data").glob("chunk-*/file-*.parquet"))
+    if not files:
+        raise PixeldsError(f"{root} has no data files")
+    stored = [stored_columns(EPISODE_COLUMNS, pq.read_schema(f).names) for f in files]
+    tables = [pq.read_table(f, columns=list(c.values())) for f, c in zip(files, stored, strict=True)]
+    cols = {
+        name: [t.column(c[name]) for t, c in zip(tables, stored, strict=True)] for name in EPISODE_COLUMNS
+    }
+
+    def arr(name, dtype=None):
+        parts = [np.asarray(c.combine_chunks().to_numpy(zero_copy_only=False)) for c in cols[name]]
+        out = np.concatenate(parts)
+        if out.dtype == object:
+            out = np.stack([np.asarray(x) for x in out])
+        return out.astype(dtype) if dtype else out
+
+    env = meta.get("env_config", {})
+
+    def grid(name):
+        side = env.get("pixels", 90) if name == "observation.depth" else env.get("in_hand_size", 24)
+        return np.concatenate([decode_depth_maps(c, (side, side)) for c in cols[name]])
+
+    order = np.argsort(arr("episode_index"), kind="stable")
+    fields = {
+        "episode_index": arr("episode_index", np.int64),
+        "depth": grid("observation.depth"),
+        "in_hand": grid("observation.in_hand"),
+        "holding": arr("observation.state", np.float32).reshape(-1) > 0.5,
+        "action": arr("action", np.int64).reshape(-1, 3),
+        "expert_action": arr("action_expert", np.int64).reshape(-1, 3),
+        "tau": arr("tau_star", np.int64).reshape(-1),
+        "reward": arr("next.reward", np.float32).reshape(-1),
+        "is_expert": arr("is_expert").astype(bool).reshape(-1),
+        "is_last": arr("is_last").astype(bool).reshape(-1),
+        "is_terminal": arr("is_terminal").astype(bool).reshape(-1),
+        "seed": arr("episode_seed", np.int64).reshape(-1),
+    }
+    fields = {k: v[order] for k, v in fields.items()}
+    return DatasetEpisodes(root=root, meta=meta, **fields)

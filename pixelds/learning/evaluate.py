@@ -296,8 +296,8 @@ def evaluate_offline(
     net: PixelQNetwork, root: Path, split: str, device: torch.device, gamma: float, batch: int = 32
 ) -> dict:
     """Agreement of the greedy action with the dataset expert's, and Q's error against gamma ** tau*."""
+    from pixelds.data.reading import load_dataset_episodes
     from pixelds.learning.networks import argmax_actions
-    from pixelds.learning.prefill import load_dataset_episodes
 
     data = load_dataset_episodes(Path(root))
     wanted = set(data.meta["split"][f"{split}_episodes"])

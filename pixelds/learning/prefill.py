@@ -2,25 +2,17 @@
 
 The dataset's own ``meta/pixelds.json`` says which task and heightmap it was made for; a dataset for
 another task, heightmap size, in-hand size or rotation count is refused with one clear line rather
-than silently mixed in. Frames are read with pyarrow column by column (a LeRobotDataset
-``__getitem__`` per frame would be ~100x slower for a buffer fill).
+than silently mixed in. Datasets are read by :func:`pixelds.data.reading.load_dataset_episodes`.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
-
 from pixelds.data.hub import looks_like_repo_id
-from pixelds.data.reading import decode_depth_maps, stored_columns
-from pixelds.data.spec import check_format
+from pixelds.data.reading import DatasetEpisodes, load_dataset_episodes
 from pixelds.env.action_space import ActionSpace
 from pixelds.errors import PixeldsError
 from pixelds.learning.augment import Episode
@@ -28,21 +20,6 @@ from pixelds.learning.buffer import ReplayBuffer
 
 if TYPE_CHECKING:
     from pixelds.learning.config import TrainConfig
-
-COLUMNS = [
-    "episode_index",
-    "observation.depth",
-    "observation.in_hand",
-    "observation.state",
-    "action",
-    "action_expert",
-    "tau_star",
-    "next.reward",
-    "is_expert",
-    "is_last",
-    "is_terminal",
-    "episode_seed",
-]
 
 
 def resolve_dataset(source: str | Path) -> Path:
@@ -56,91 +33,6 @@ def resolve_dataset(source: str | Path) -> Path:
     from pixelds.data.lerobot_compat import download_dataset
 
     return download_dataset(text, allow_patterns=["meta/*", "data/*"])
-
-
-@dataclass
-class DatasetEpisodes:
-    """All episodes of one dataset as arrays (heights in metres)."""
-
-    root: Path
-    meta: dict
-    episode_index: np.ndarray  # (F,) per frame
-    depth: np.ndarray
-    in_hand: np.ndarray
-    holding: np.ndarray
-    action: np.ndarray
-    expert_action: np.ndarray
-    tau: np.ndarray
-    reward: np.ndarray
-    is_expert: np.ndarray
-    is_last: np.ndarray
-    is_terminal: np.ndarray
-    seed: np.ndarray
-
-    def episodes(self) -> list[tuple[int, int]]:
-        """(start, stop) frame ranges per episode, in order."""
-        ep = self.episode_index
-        cuts = np.flatnonzero(np.diff(ep)) + 1
-        starts = np.concatenate([[0], cuts])
-        stops = np.concatenate([cuts, [len(ep)]])
-        return list(zip(starts.tolist(), stops.tolist(), strict=True))
-
-
-def _grid(chunked, side: int) -> np.ndarray:
-    """A depth-map image column, or a list<list<float>> (datasets Array2D) one, as a (N, side, side)
-    float32 array."""
-    if pa.types.is_struct(chunked.type):
-        return decode_depth_maps(chunked, (side, side))
-    arr = chunked.combine_chunks()
-    if isinstance(arr, pa.ExtensionArray):
-        arr = arr.storage
-    flat = arr.flatten().flatten().to_numpy(zero_copy_only=False)
-    return flat.astype(np.float32, copy=False).reshape(-1, side, side)
-
-
-def load_dataset_episodes(root: Path) -> DatasetEpisodes:
-    meta_path = root / "meta/pixelds.json"
-    if not meta_path.is_file():
-        raise PixeldsError(f"{root} is not a pixelds dataset (no meta/pixelds.json)")
-    meta = json.loads(meta_path.read_text())
-    check_format(meta, root)
-    files = sorted((root / "data").glob("chunk-*/file-*.parquet"))
-    if not files:
-        raise PixeldsError(f"{root} has no data files")
-    stored = [stored_columns(COLUMNS, pq.read_schema(f).names) for f in files]
-    tables = [pq.read_table(f, columns=list(c.values())) for f, c in zip(files, stored, strict=True)]
-    cols = {name: [t.column(c[name]) for t, c in zip(tables, stored, strict=True)] for name in COLUMNS}
-
-    def arr(name, dtype=None):
-        parts = [np.asarray(c.combine_chunks().to_numpy(zero_copy_only=False)) for c in cols[name]]
-        out = np.concatenate(parts)
-        if out.dtype == object:
-            out = np.stack([np.asarray(x) for x in out])
-        return out.astype(dtype) if dtype else out
-
-    env = meta.get("env_config", {})
-
-    def grid(name):
-        side = env.get("pixels", 90) if name == "observation.depth" else env.get("in_hand_size", 24)
-        return np.concatenate([_grid(c, side) for c in cols[name]])
-
-    order = np.argsort(arr("episode_index"), kind="stable")
-    fields = {
-        "episode_index": arr("episode_index", np.int64),
-        "depth": grid("observation.depth"),
-        "in_hand": grid("observation.in_hand"),
-        "holding": arr("observation.state", np.float32).reshape(-1) > 0.5,
-        "action": arr("action", np.int64).reshape(-1, 3),
-        "expert_action": arr("action_expert", np.int64).reshape(-1, 3),
-        "tau": arr("tau_star", np.int64).reshape(-1),
-        "reward": arr("next.reward", np.float32).reshape(-1),
-        "is_expert": arr("is_expert").astype(bool).reshape(-1),
-        "is_last": arr("is_last").astype(bool).reshape(-1),
-        "is_terminal": arr("is_terminal").astype(bool).reshape(-1),
-        "seed": arr("episode_seed", np.int64).reshape(-1),
-    }
-    fields = {k: v[order] for k, v in fields.items()}
-    return DatasetEpisodes(root=root, meta=meta, **fields)
 
 
 def check_compatible(meta: dict, task: str, space: ActionSpace, name: str) -> None:

@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from pixelds.learning.prefill import load_dataset_episodes  # noqa: E402
+from pixelds.data.reading import load_dataset_episodes  # noqa: E402
 from pixelds.learning.relayout import relayout  # noqa: E402
 
 
