@@ -600,10 +600,14 @@ def test_eval_falls_back_past_a_damaged_checkpoint_and_refuses_when_none_is_inta
     train(cfg, run, progress=False)
     ckpts = sorted((run / "checkpoints").glob("ckpt-*"))
     assert len(ckpts) == 2
+    # Killed after the newest was renamed into place but before LATEST moved on: the newest still counts.
+    (run / "checkpoints/LATEST").write_text(ckpts[0].name + "\n")
+    assert find_network(run) == ckpts[1] / "network"
     (ckpts[1] / "network/model.safetensors").write_bytes(b"")
     capsys.readouterr()
     assert find_network(run) == ckpts[0] / "network"
-    assert "is damaged" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "is damaged" in err and "is not the checkpoint eval_info.json scored" in err
     (ckpts[0] / "optim.pt").unlink()
     with pytest.raises(PixeldsError, match="no intact checkpoint"):
         find_network(run)

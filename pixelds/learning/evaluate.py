@@ -170,7 +170,7 @@ def final_evaluation(
     if ev.final_episodes <= 0:
         return {"n_episodes": 0}
     best = selection.best
-    summary = evaluator.run(best or net, ev.seed_start, ev.final_episodes)
+    summary = evaluator.run(net if best is None else best, ev.seed_start, ev.final_episodes)
     expert = evaluator.run(expert_policy, ev.seed_start, ev.final_episodes)
     summary["expert"] = {k: v for k, v in expert.items() if k != "episodes"}
     summary["task"] = cfg.task

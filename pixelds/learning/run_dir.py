@@ -7,12 +7,12 @@
       config.yaml            the resolved training config; a resume must match it (name, threads aside)
       metrics.csv            one row per online episode (and per logging interval of pretraining)
       eval_info.json         final held-out evaluation
-      checkpoints/LATEST     name of the newest complete checkpoint
+      checkpoints/LATEST     name of the newest checkpoint (a resume takes the newest intact one)
       checkpoints/ckpt-<updates>-<episode>/
         network/ target/     safetensors + config.json (pixelds.learning.networks format)
         best/                the best network on the selection seeds so far (eval.valid_episodes > 0)
         optim.pt             optimizer and RNG states
-        state.json           counters (phase, episode, env steps, updates, next seed)
+        state.json           counters (phase, episode, env steps, updates, selection) and RNG states
         buffer.npz           replay buffer (only with save_buffer: true)
       checkpoints/damaged/   checkpoints a resume passed over because a file in them did not read
 
@@ -243,15 +243,12 @@ class RunDir:
         return None
 
     def _checkpoint_folders(self) -> list[Path]:
-        """Complete checkpoint folders, the one LATEST names first, then the rest newest first."""
+        """Complete checkpoint folders, newest first (their names count updates and episodes, and a
+        folder is only named so once written whole: a kill before LATEST moved on leaves the newer one)."""
         if not self.checkpoints.is_dir():
             return []
-        done = sorted(
-            (p for p in self.checkpoints.iterdir() if p.is_dir() and p.name.startswith("ckpt-")), reverse=True
-        )
-        pointer = self.checkpoints / "LATEST"
-        latest = pointer.read_text().strip() if pointer.is_file() else None
-        return sorted(done, key=lambda p: p.name != latest)  # stable: the rest stay newest first
+        done = (p for p in self.checkpoints.iterdir() if p.is_dir() and p.name.startswith("ckpt-"))
+        return sorted(done, reverse=True)
 
     def write_checkpoint(self, ckpt: Checkpoint) -> Path:
         """``ckpt`` as ``checkpoints/ckpt-<updates>-<episode>`` (written whole or not at all)."""
@@ -342,12 +339,13 @@ class RunDir:
         return path
 
 
-def find_network(path: str | Path) -> Path:
+def find_network(path: str | Path, warn: bool = True) -> Path:
     """The network folder inside a run, a checkpoint, or the folder itself.
 
     For a run it is the network the run reports: the one its ``eval_info.json`` names (``network``:
     ``best`` on the selection seeds, or ``last``) in its latest checkpoint; before the final evaluation,
-    the best so far where selection keeps one. ``CHECKPOINT/network`` names the last one.
+    the best so far where selection keeps one. ``CHECKPOINT/network`` names the last one. With
+    ``warn``, one line on stderr when the checkpoint used is not the one ``eval_info.json`` scored.
     """
     path = Path(path)
     if (path / "config.json").is_file() and (path / "model.safetensors").is_file():
@@ -357,11 +355,13 @@ def find_network(path: str | Path) -> Path:
     latest = RunDir(path).latest_checkpoint()
     if latest is None:
         raise ValueError(f"{path}: no network checkpoint here (expected config.json + model.safetensors)")
-    info = path / "eval_info.json"
-    reported = json.loads(info.read_text()).get("network") if info.is_file() else None
-    if reported is None:
-        reported = "best" if (latest / "best/config.json").is_file() else "last"
-    return latest / ("best" if reported == "best" else "network")
+    info = json.loads((path / "eval_info.json").read_text()) if (path / "eval_info.json").is_file() else {}
+    has_best = (latest / "best/config.json").is_file()
+    reported = info.get("network") or ("best" if has_best else "last")
+    scored = Path(info.get("checkpoint", ""))
+    if warn and info and latest.name not in (scored.name, scored.parent.name):
+        note(f"{path}: {latest.name} is not the checkpoint eval_info.json scored ({scored}); using it")
+    return latest / ("best" if reported == "best" and has_best else "network")
 
 
 def checkpoint_problem(folder: Path, require: tuple[str, ...] = ("network",)) -> str | None:

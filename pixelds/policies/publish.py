@@ -42,7 +42,7 @@ def _reported_eval(run: Path) -> dict:
 def _check_reported(run: Path, info: dict, folder: Path) -> None:
     """The network found in the run must be the one eval_info.json evaluated."""
     reported = Path(info.get("checkpoint", ""))
-    best = info.get("network") == "best"
+    best = (info.get("network") or ("best" if reported.name == "best" else "last")) == "best"
     want = (reported.parent.name, "best") if best else (reported.name, "network")
     if folder.parts[-2:] != want:
         raise PixeldsError(
@@ -70,7 +70,7 @@ def stage_policy(
 
     run, out = Path(run).expanduser(), Path(out)
     info = _reported_eval(run)
-    folder = find_network(run)
+    folder = find_network(run, warn=False)  # refused below instead
     _check_reported(run, info, folder)
     stored = json.loads((folder / "config.json").read_text())
     net = load_network(folder)
