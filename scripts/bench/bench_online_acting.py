@@ -36,7 +36,7 @@ def main() -> None:
         net.eval()
         if drop:
             for m in convs:
-                m._cache = None
+                m.clear_cache()
         with torch.no_grad():
             net.q_all(depth, in_hand, holding)
         net.train()

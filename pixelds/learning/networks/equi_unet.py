@@ -119,6 +119,10 @@ class SteerableConv(nn.Module):
             self._cache = (key, weight.contiguous(memory_format=torch.channels_last), bias)
         return self._cache[1], self._cache[2]
 
+    def clear_cache(self) -> None:
+        """Forget the expanded filter, so the next no-grad call expands it again (benchmarks time that)."""
+        self._cache = None
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         weight, bias = self.filters()
         return F.conv2d(x, weight, bias, padding=self.padding)
