@@ -358,8 +358,8 @@ def find_network(path: str | Path, warn: bool = True) -> Path:
     info = json.loads((path / "eval_info.json").read_text()) if (path / "eval_info.json").is_file() else {}
     has_best = (latest / "best/config.json").is_file()
     reported = info.get("network") or ("best" if has_best else "last")
-    scored = Path(info.get("checkpoint", ""))
-    if warn and info and latest.name not in (scored.name, scored.parent.name):
+    scored = Path(info["checkpoint"]) if info.get("checkpoint") else None  # none without a final evaluation
+    if warn and scored is not None and latest.name not in (scored.name, scored.parent.name):
         note(f"{path}: {latest.name} is not the checkpoint eval_info.json scored ({scored}); using it")
     return latest / ("best" if reported == "best" and has_best else "network")
 
