@@ -275,9 +275,9 @@ class RunDir:
         s = ckpt.state
         return self.save_checkpoint(f"ckpt-{s.updates:09d}-{s.episode:07d}", write)
 
-    def restore_checkpoint(self, into: Checkpoint) -> bool:
-        """Load the newest intact checkpoint into ``into`` (its networks are filled in place); False if
-        there is none. Damaged newer ones are set aside."""
+    def restore_checkpoint(self, network: PixelQNetwork, target: PixelQNetwork | None) -> Checkpoint | None:
+        """The newest intact checkpoint, its weights loaded into ``network`` and ``target`` in place (None
+        when there is none). Damaged newer ones are set aside."""
         import copy
 
         import numpy as np
@@ -285,24 +285,26 @@ class RunDir:
 
         from pixelds.learning.networks import load_weights
 
-        folder = self.latest_checkpoint(("network", "target") if into.target is not None else ("network",))
+        folder = self.latest_checkpoint(("network", "target") if target is not None else ("network",))
         if folder is None:
-            return False
+            return None
         self.set_aside_after(folder)
-        load_weights(into.network, folder / "network")
-        if into.target is not None:
-            load_weights(into.target, folder / "target")
+        load_weights(network, folder / "network")
+        if target is not None:
+            load_weights(target, folder / "target")
+        best = None
         if (folder / "best").exists():
-            into.best = load_weights(copy.deepcopy(into.network), folder / "best").eval()
+            best = load_weights(copy.deepcopy(network), folder / "best").eval()
         blob = torch.load(folder / "optim.pt", weights_only=False)
-        into.optimizer, into.torch_rng = blob["optimizer"], blob["torch_rng"]
         meta = json.loads((folder / "state.json").read_text())
-        into.state = TrainerState(**meta["trainer"])
-        into.numpy_rng, into.augment_rng = meta["numpy_rng"], meta["augment_rng"]
+        buffer = None
         if (folder / "buffer.npz").is_file():
             with np.load(folder / "buffer.npz") as z:
-                into.buffer = {k: z[k] for k in z.files}
-        return True
+                buffer = {k: z[k] for k in z.files}
+        return Checkpoint(
+            TrainerState(**meta["trainer"]), network, blob["optimizer"], blob["torch_rng"], meta["numpy_rng"],
+            meta["augment_rng"], target=target, best=best, buffer=buffer,
+        )  # fmt: skip
 
     def set_aside_after(self, checkpoint: Path) -> None:
         """Move the checkpoints newer than ``checkpoint`` (damaged ones a resume passed over) to

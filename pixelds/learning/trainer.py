@@ -218,8 +218,8 @@ class Trainer:
 
     def _restore(self) -> bool:
         learner = self.learner
-        ckpt = Checkpoint(TrainerState(), learner.net, {}, torch.empty(0), {}, {}, target=learner.target)
-        if not self.run.restore_checkpoint(ckpt):
+        ckpt = self.run.restore_checkpoint(learner.net, learner.target)
+        if ckpt is None:
             return False
         learner.opt.load_state_dict(ckpt.optimizer)
         torch.set_rng_state(ckpt.torch_rng)
