@@ -11,13 +11,17 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pixelds.errors import PixeldsError
 from pixelds.faults import fault_point
 from pixelds.learning.augment import Episode
+
+if TYPE_CHECKING:
+    from pixelds.learning.algorithms import Algorithm
+    from pixelds.learning.config import TrainConfig, UpdateSettings
 
 
 def _worker(conn, task: str, env_config: dict) -> None:
@@ -188,18 +192,77 @@ class OnlineCollector:
         self.idle = [i for i in self.idle if i not in starting]
 
 
-def to_episode(ep: dict, terminal: bool, expert_access: bool) -> Episode:
+def to_episode(ep: dict, terminal: bool, expert_access: bool, self_imitate: bool = False) -> Episode:
     """A finished online episode as the buffer stores it; without expert access its labels and tau*
-    are unknown (-1), so nothing downstream can learn from the expert."""
+    are unknown (-1), so nothing downstream can learn from the expert. ``self_imitate`` labels a
+    successful episode with its own actions instead: they reached the goal, so behaviour cloning may copy
+    them as it copies a demonstration (success-filtered behaviour cloning)."""
     infos = ep["info"]
+    actions = np.stack(ep["actions"])
+    if self_imitate and infos[-1]["success"]:
+        labels = np.concatenate([actions, np.full((1, 3), -1)])  # the goal state has no action
+        is_expert = np.ones(len(actions), dtype=bool)
+    else:
+        labels = np.stack([i["expert_action"] if expert_access else np.full(3, -1) for i in infos])
+        is_expert = np.array(ep["expert"], dtype=bool)
     return Episode(
         depth=np.stack([o["depth"] for o in ep["obs"]]),
         in_hand=np.stack([o["in_hand"] for o in ep["obs"]]),
         holding=np.array([o["holding"] for o in ep["obs"]], dtype=bool),
-        action=np.stack(ep["actions"]),
-        expert_action=np.stack([i["expert_action"] if expert_access else np.full(3, -1) for i in infos]),
+        action=actions,
+        expert_action=labels,
         reward=np.array(ep["rewards"], dtype=np.float32),
         tau=np.array([i["tau_star"] if expert_access else -1 for i in infos]),
         terminal=terminal,
-        is_expert=np.array(ep["expert"], dtype=bool),
+        is_expert=is_expert,
     )
+
+
+class EpisodeStore:
+    """Where finished online episodes go: into the replay buffer (with SE(2) copies where the recipe
+    asks) when a loss can learn from them, their expert queries counted."""
+
+    def __init__(self, buffer, augmenter, cfg: TrainConfig, online_settings: UpdateSettings):
+        from pixelds.learning.algorithms import ALGORITHMS
+
+        self.buffer, self.augmenter, self.online = buffer, augmenter, cfg.online
+        self.algo, self.copies = ALGORITHMS[cfg.algo.name], cfg.augment.online
+        self.reads = reads_online_states(self.algo, online_settings.stage_weight)
+
+    def add(self, ep: dict, terminal: bool) -> int:
+        """Store ``ep``; the expert queries it used."""
+        episode = to_episode(ep, terminal, self.online.expert_access, self_imitate=self.online.self_imitation)
+        if learnable(episode, self.algo.value is not None):
+            extra = self.augmenter.copies(episode) if self.copies else []
+            for copy_or_original in (episode, *extra):
+                self.buffer.add_episode(**vars(copy_or_original))
+        return expert_queries(ep, self.online.expert_access, self.reads)
+
+
+def learnable(episode: Episode, has_value_term: bool) -> bool:
+    """Whether any loss term can learn from a stored episode: a value term from every transition, an
+    imitation term only from labelled ones (a failed episode without expert access has none)."""
+    return has_value_term or bool((episode.expert_action[:-1] >= 0).all(axis=1).any())
+
+
+def reads_online_states(algo: Algorithm, stage_weight: float) -> bool:
+    """Whether training reads the expert's answer (label or tau*) of every online state it stores."""
+    return algo.value == "qstar" or algo.imitation_on == "labelled" or stage_weight > 0
+
+
+def query_report(demonstration_states: int, online_states: int) -> dict:
+    """``eval_info.json``'s ``expert_queries``: the states whose expert answer training used."""
+    return {
+        "total": demonstration_states + online_states,
+        "demonstration_states": demonstration_states,
+        "online_states": online_states,
+    }
+
+
+def expert_queries(ep: dict, expert_access: bool, reads_online_states: bool) -> int:
+    """The states of a finished online episode whose expert answer training used: every acting state
+    when the algorithm reads online labels or tau* (``reads_online_states``, with expert access), else
+    those where the expert's action was executed (guided exploration)."""
+    if expert_access and reads_online_states:
+        return len(ep["actions"])
+    return int(sum(ep["expert"]))

@@ -106,7 +106,7 @@ class OnlineSection:
     workers: int = 1  # simulator processes collecting in parallel (the thesis used 5)
     updates_per_step: float = 1.0  # gradient updates per environment step
     expert_access: bool = True  # live expert (actions, tau*) for guidance, labels and Q* targets
-    exploration: str = "auto"  # auto (the algorithm's), noise, guided or none
+    exploration: str = "auto"  # auto (the algorithm's), noise, sample, guided or none
     eps_start: float = 0.5
     eps_end: float = 0.0
     eps_episodes: int = 10_000
@@ -115,6 +115,9 @@ class OnlineSection:
     # Learning rate annealed linearly from algo.lr at online episode 0 to this at the last (None: held at
     # algo.lr). Late online updates at the full rate keep moving a good network's arg-max.
     lr_end: float | None = None
+    # Successful online episodes become demonstrations (their own actions the labels) for the imitation
+    # term: learning from the task's reward alone, which says only which episodes reached the goal.
+    self_imitation: bool = False
 
 
 @dataclass(frozen=True)
@@ -199,8 +202,13 @@ class TrainConfig:
             )
         if self.online.lr_end is not None and self.online.lr_end < 0:
             raise ConfigError("online.lr_end: must be >= 0 (or null to hold algo.lr)")
-        if self.online.exploration not in ("auto", "noise", "guided", "none"):
-            raise ConfigError("online.exploration: must be auto, noise, guided or none")
+        if self.online.exploration not in ("auto", "noise", "sample", "guided", "none"):
+            raise ConfigError("online.exploration: must be auto, noise, sample, guided or none")
+        if self.online.self_imitation and ALGORITHMS[self.algo.name].imitation is None:
+            raise ConfigError(
+                f"online.self_imitation: algorithm {self.algo.name} has no imitation term to learn "
+                "from successful episodes; pick bc, sdqfd, adet or adet_qstar"
+            )
         if self.device not in ("cpu", "cuda", "auto") and not self.device.startswith("cuda:"):
             raise ConfigError(f"device: expected cpu, cuda, cuda:N or auto, got {self.device!r}")
         for i, ds in enumerate(self.datasets):

@@ -1,4 +1,5 @@
-"""Action selection: greedy, Gaussian noise on the Q map (thesis Alg. 6), expert-guided (eq. 3.11)."""
+"""Action selection: greedy, Gaussian noise on the Q map (thesis Alg. 6), sampled from the map's softmax,
+expert-guided (eq. 3.11)."""
 
 from __future__ import annotations
 
@@ -33,12 +34,15 @@ def select_actions(
     noise_c: float,
     rng: np.random.Generator,
     device: torch.device,
+    temperature: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Actions (N, 3) for N states and whether each is the expert's.
 
     ``mode``: ``"greedy"``; ``"noise"`` adds N(0, (c*eps)^2) to every Q value before the arg-max (so
-    exploration stays near objects, where Q is informative, rather than on empty table); ``"guided"``
-    takes the expert's action with probability eps.
+    exploration stays near objects, where Q is informative, rather than on empty table); ``"sample"``
+    draws, with probability eps, from softmax(Q / temperature) over the whole map, the policy behaviour
+    cloning trained (its other picks of a similar score, not uniform noise); ``"guided"`` takes the
+    expert's action with probability eps.
     """
     n = len(obs)
     take_expert = np.zeros(n, dtype=bool)
@@ -55,11 +59,23 @@ def select_actions(
         if mode == "noise" and eps > 0 and noise_c > 0:
             gen = torch.Generator(device=q.device).manual_seed(int(rng.integers(0, 2**63 - 1)))
             q = q + torch.randn(q.shape, generator=gen, device=q.device) * (noise_c * eps)
-        acts, _ = argmax_actions(q)
-        actions[need_net] = acts.cpu().numpy()
+        acts = argmax_actions(q)[0].cpu().numpy()
+        if mode == "sample" and eps > 0:
+            drawn = rng.random(len(acts)) < eps
+            for k in np.flatnonzero(drawn):
+                acts[k] = _sample_action(q[k], temperature, rng)
+        actions[need_net] = acts
     for i in np.flatnonzero(take_expert):
         actions[i] = np.asarray(expert_actions[i], dtype=np.int64)
     return actions, take_expert
+
+
+def _sample_action(q: torch.Tensor, temperature: float, rng: np.random.Generator) -> np.ndarray:
+    """One [row, col, rot] drawn from softmax(q / temperature) over a (R, H, W) map."""
+    p = torch.softmax(q.flatten().double() / temperature, dim=0).cpu().numpy()
+    flat = int(rng.choice(p.size, p=p / p.sum()))
+    rot, rest = divmod(flat, q.shape[1] * q.shape[2])
+    return np.array([rest // q.shape[2], rest % q.shape[2], rot], dtype=np.int64)
 
 
 def resolve_exploration(cfg: TrainConfig) -> str:

@@ -73,7 +73,7 @@ def _with_defaults(cls: type, stored: dict) -> dict:
 METRIC_FIELDS = [
     "phase", "episode", "env_steps", "updates", "seed", "train_success", "return", "length", "eps",
     "loss", "loss_td", "loss_qstar", "loss_ce", "loss_sdqfd", "loss_stage", "q_mean",
-    "eval_success", "eval_episodes", "valid_success", "wall_s",
+    "eval_success", "eval_episodes", "valid_success", "expert_queries", "wall_s",
 ]  # fmt: skip
 KEEP_CHECKPOINTS = 2
 
@@ -91,6 +91,7 @@ class TrainerState:
     best_valid: float | None = None  # best success on the selection seeds so far (eval.valid_episodes)
     best_episode: int | None = None  # online episode after which that network was scored
     best_updates: int | None = None  # and the gradient updates it had had
+    online_queries: int = 0  # online states whose expert answer training used (collector.expert_queries)
 
 
 @dataclass
@@ -190,11 +191,13 @@ class RunDir:
     # ------------------------------------------------------------------ metrics
     def append_metrics(self, row: dict) -> None:
         new = not self.metrics_path.exists()
+        # A file begun by an older release keeps its own columns, so its rows stay aligned.
+        fields = METRIC_FIELDS if new else self.metrics_path.open().readline().strip().split(",")
         with open(self.metrics_path, "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=METRIC_FIELDS, extrasaction="ignore")
+            w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
             if new:
                 w.writeheader()
-            w.writerow({k: _fmt(row.get(k)) for k in METRIC_FIELDS})
+            w.writerow({k: _fmt(row.get(k)) for k in fields})
 
     def read_metrics(self) -> list[dict]:
         if not self.metrics_path.exists():

@@ -24,7 +24,7 @@ import torch
 from pixelds.env.seeds import EVAL_SEED_START
 from pixelds.errors import PixeldsError
 from pixelds.learning.batches import Augmenter, sample_batch
-from pixelds.learning.collector import EnvPool, OnlineCollector, to_episode
+from pixelds.learning.collector import EnvPool, EpisodeStore, OnlineCollector, query_report
 from pixelds.learning.config import TrainConfig, update_settings
 from pixelds.learning.datasets import prepare_datasets
 from pixelds.learning.evaluate import Evaluator, Selection, final_evaluation
@@ -51,6 +51,7 @@ class Trainer:
         self.evaluator = Evaluator(cfg.task, cfg.env.overrides(), self.device, cfg.algo.gamma)
         self.selection = Selection(self.evaluator, cfg.eval.valid_episodes, cfg.eval.valid_seed_start)
         self.buf = None  # built in train(), once the datasets exist (they set its size)
+        self.demo_queries = 0  # demonstration states pre-filled (each an expert query when recorded)
         self._losses = LossLog()
         self._wall0 = -time.perf_counter()
 
@@ -66,6 +67,8 @@ class Trainer:
         init = resolve_init(cfg.init) if cfg.init and not self.run.latest_checkpoint() else None
         roots = prepare_datasets(cfg, self.progress)
         self.buf, prefill_report = build_buffer(cfg, roots, self.augmenter.copies)
+        self.demo_queries = sum(src["transitions"] for src in prefill_report.get("sources", []))
+        self.store = EpisodeStore(self.buf, self.augmenter, cfg, self.online_settings)
         resumed = self.resume and self._restore()
         if self.resume and not resumed:
             self.run.reset_metrics()  # killed before its first checkpoint: it starts over
@@ -92,6 +95,7 @@ class Trainer:
         net, checkpoint = self.learner.net, self.run.latest_checkpoint()
         result = final_evaluation(self.evaluator, cfg, net, self.selection, self.state, checkpoint)
         result.update(prefill=prefill_report, resumed=resumed, state=asdict(s), wall_s=self._elapsed())
+        result["expert_queries"] = query_report(self.demo_queries, s.online_queries)
         self.run.write_json("eval_info.json", result)
         return result
 
@@ -160,7 +164,8 @@ class Trainer:
     def _act(self, obs: list[dict], experts: list, eps: float):
         net, on = self.learner.net, self.cfg.online
         net.eval()
-        actions = select_actions(net, obs, experts, self.exploration, eps, on.noise_c, self.rng, self.device)
+        actions = select_actions(net, obs, experts, self.exploration, eps, on.noise_c, self.rng, self.device,
+                                 temperature=self.online_settings.temperature)  # fmt: skip
         net.train()
         return actions
 
@@ -172,11 +177,8 @@ class Trainer:
         self._losses.add(terms)
 
     def _store_episode(self, ep: dict, terminal: bool) -> bool:
-        """Store a finished online episode (and its copies) in the buffer; whether it succeeded."""
-        episode = to_episode(ep, terminal, self.cfg.online.expert_access)
-        extra = self.augmenter.copies(episode) if self.cfg.augment.online else []
-        for copy_or_original in (episode, *extra):
-            self.buf.add_episode(**vars(copy_or_original))
+        """Store a finished online episode and count its expert queries; whether it succeeded."""
+        self.state.online_queries += self.store.add(ep, terminal)
         self.state.episode += 1
         return bool(ep["info"][-1]["success"])
 
@@ -234,7 +236,8 @@ class Trainer:
 
     def _row(self, phase: str) -> dict:
         s = self.state
-        return {"phase": phase, "episode": s.episode, "env_steps": s.env_steps, "updates": s.updates}
+        return {"phase": phase, "episode": s.episode, "env_steps": s.env_steps, "updates": s.updates,
+                "expert_queries": self.demo_queries + s.online_queries}  # fmt: skip
 
     def _elapsed(self) -> float:
         return time.perf_counter() + self._wall0

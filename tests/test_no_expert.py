@@ -1,0 +1,101 @@
+"""Online learning without the live expert: self-imitation stores only successful episodes, labelled
+with their own actions; softmax-sampled exploration; every run counts the expert queries it used."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from pixelds.learning.collector import to_episode
+from pixelds.learning.config import TrainConfig
+from pixelds.learning.policy import _sample_action
+from pixelds.learning.trainer import Trainer
+from pixelds.typed_config import from_dict
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    from pixelds.data.generate import generate
+    from pixelds.data.spec import GenerationSpec
+
+    root = tmp_path_factory.mktemp("no_expert") / "bs3"
+    generate(GenerationSpec(task="block_stacking", env={"num_cubes": 3}), 12, root, workers=2, progress=False)
+    return root
+
+
+def _cfg(dataset: Path, **online) -> dict:
+    return {
+        "name": "test", "task": "block_stacking", "env": {"num_cubes": 3},
+        "network": {"arch": "unet", "unet_channels": 8},
+        "algo": {"name": "bc", "lr": 1e-3, "batch_size": 8},
+        "datasets": [{"path": str(dataset)}],
+        "pretrain": {"updates": 60},
+        "online": {"episodes": 6, "workers": 0, "updates_per_step": 0.5, **online},
+        "eval": {"every": 3, "episodes": 2, "final_episodes": 2},
+    }  # fmt: skip
+
+
+def _episode(success: bool) -> dict:
+    obs = {"depth": np.zeros((4, 4), np.float32), "in_hand": np.zeros((2, 2), np.float32), "holding": False}
+    info = {"expert_action": np.array([1, 2, 0]), "tau_star": 3, "success": False}
+    return {
+        "obs": [obs] * 3,
+        "info": [info, info, {**info, "success": success}],
+        "actions": [np.array([3, 3, 1]), np.array([0, 1, 2])],
+        "rewards": [0.0, float(success)],
+        "expert": [False, False],
+    }
+
+
+def test_self_imitation_labels_a_success_with_its_own_actions_and_a_failure_with_nothing():
+    won = to_episode(_episode(True), terminal=True, expert_access=False, self_imitate=True)
+    assert won.expert_action.tolist() == [[3, 3, 1], [0, 1, 2], [-1, -1, -1]]
+    assert won.is_expert.all() and (won.tau == -1).all()  # no tau* of online states either
+    lost = to_episode(_episode(False), terminal=False, expert_access=False, self_imitate=True)
+    assert (lost.expert_action == -1).all() and not lost.is_expert.any()
+
+
+def test_sampled_exploration_follows_the_softmax_of_the_q_map():
+    q = torch.full((2, 3, 4), -50.0)
+    q[1, 2, 3], q[0, 0, 1] = 0.0, np.log(3.0)  # probabilities 1/4 and 3/4, the rest ~0
+    rng = np.random.default_rng(0)
+    draws = [tuple(_sample_action(q, 1.0, rng)) for _ in range(2000)]
+    assert set(draws) == {(2, 3, 1), (0, 1, 0)}  # [row, col, rot]
+    assert abs(draws.count((0, 1, 0)) / len(draws) - 0.75) < 0.04
+
+
+def test_no_expert_run_stores_only_its_successes_and_counts_no_online_queries(dataset, tmp_path):
+    cfg = from_dict(TrainConfig, _cfg(dataset, expert_access=False, self_imitation=True,
+                                      exploration="sample", eps_start=0.5, eps_end=0.5))  # fmt: skip
+    trainer = Trainer(cfg, tmp_path / "run", progress=False)
+    result = trainer.train()
+    rows = list(csv.DictReader((tmp_path / "run/metrics.csv").open()))
+    online = [r for r in rows if r["phase"] == "online"]
+    demo = result["prefill"]["transitions"]
+    assert result["expert_queries"] == {"total": demo, "demonstration_states": demo, "online_states": 0}
+    assert {int(r["expert_queries"]) for r in rows} == {demo}
+    won = sum(int(r["length"]) for r in online if r["train_success"] == "1")
+    # The buffer holds the demonstrations and the successful episodes' transitions, all imitated.
+    assert trainer.buf.num_expert() == demo + won and len(trainer.buf) == demo + won
+    saved = json.loads((tmp_path / "run/eval_info.json").read_text())
+    assert saved["expert_queries"]["online_states"] == 0
+
+
+def test_dagger_counts_every_online_state_it_had_labelled(dataset, tmp_path):
+    cfg = from_dict(TrainConfig, {**_cfg(dataset, eps_start=0.0, eps_end=0.0), "algo": {"name": "dagger"}})
+    result = Trainer(cfg, tmp_path / "run", progress=False).train()
+    steps = result["state"]["env_steps"]
+    assert result["expert_queries"]["online_states"] == steps > 0
+    assert result["expert_queries"]["total"] == result["prefill"]["transitions"] + steps
+
+
+def test_self_imitation_needs_an_imitation_term(dataset):
+    from pixelds.errors import PixeldsError
+
+    with pytest.raises(PixeldsError, match="online.self_imitation: algorithm dqn has no imitation term"):
+        from_dict(TrainConfig, {**_cfg(dataset, self_imitation=True), "algo": {"name": "dqn"}})
