@@ -2,7 +2,8 @@
 # The package outside its checkout: build the wheel, install it into a temporary folder (only pixelds
 # itself; its dependencies come from .venv), and from another folder list the packaged recipes, make a
 # small dataset, render its card, run a few updates of the packaged quickstart recipe, stage its policy
-# card, view an episode with the policy's Q maps, and act with the trained policy.
+# card, view an episode with the policy's Q maps, act with the trained policy, and run LeRobot's own
+# commands on it through the plugin wheel (discovery, lerobot-eval beside pixelds eval, lerobot-train).
 #   bash scripts/check_wheel.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -11,8 +12,9 @@ T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 t0=$(date +%s)
 rm -rf build  # a stale build/lib would put moved or deleted modules into the wheel
-"$PY" -m pip wheel --quiet --no-deps -w "$T/dist" . >/dev/null
-"$PY" -m pip install --quiet --no-deps --target "$T/site" "$T"/dist/pixelds-*.whl
+"$PY" -m pip wheel --quiet --no-deps -w "$T/dist" . ./plugins/lerobot_policy_pixelds >/dev/null
+"$PY" -m pip install --quiet --no-deps --target "$T/site" "$T"/dist/pixelds-*.whl "$T"/dist/lerobot_policy_pixelds-*.whl
+REPO=$PWD
 cd "$T"
 export PYTHONPATH="$T/site"  # the installed wheel, ahead of the checkout's editable install
 pixelds() { "$PY" -m pixelds.cli.main "$@"; }
@@ -34,4 +36,6 @@ import pixelds
 p = pixelds.load_policy('run')
 obs, _ = p.make_env().reset(seed=1_000_000_000)
 print('installed policy acts:', p.act(obs))"
+"$PY" "$REPO/scripts/check/lerobot_end_to_end.py" --policy run --task block_stacking --episodes 2 --batch 2 \
+    --train-dataset ds --train-steps 2
 echo "== wheel check passed in $(( $(date +%s) - t0 )) s (installed at $T/site, run from $T)"

@@ -17,11 +17,14 @@ if [ ! -x .venv/bin/python ]; then
 fi
 # Reinstall only when pyproject.toml changed (the install is editable, so code changes need none) (the first install is ~3 minutes and ~9 GB).
 stamp=.venv/.pixelds-installed
-if [ ! -f "$stamp" ] || ! cmp -s pyproject.toml "$stamp"; then
+# pixelds, then the small plugin distribution through which LeRobot's commands (lerobot-train,
+# lerobot-eval) find the pixelds policy and env types.
+if [ ! -f "$stamp" ] || ! cat pyproject.toml plugins/lerobot_policy_pixelds/pyproject.toml | cmp -s - "$stamp"; then
   echo "== installing pixelds and its pinned dependencies into .venv"
   .venv/bin/python -m pip install --quiet --upgrade pip
   .venv/bin/python -m pip install --quiet -e '.[dev]'
-  cp pyproject.toml "$stamp"
+  .venv/bin/python -m pip install --quiet --no-deps -e ./plugins/lerobot_policy_pixelds
+  cat pyproject.toml plugins/lerobot_policy_pixelds/pyproject.toml >"$stamp"
 fi
 
 [ "${1:-}" = "--install" ] && exit 0

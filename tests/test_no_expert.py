@@ -13,6 +13,7 @@ import torch
 
 from pixelds.learning.collector import to_episode
 from pixelds.learning.config import TrainConfig
+from pixelds.learning.plotting import curve, load_run
 from pixelds.learning.policy import _sample_action
 from pixelds.learning.trainer import Trainer
 from pixelds.typed_config import from_dict
@@ -84,6 +85,9 @@ def test_no_expert_run_stores_only_its_successes_and_counts_no_online_queries(da
     assert trainer.buf.num_expert() == demo + won and len(trainer.buf) == demo + won
     saved = json.loads((tmp_path / "run/eval_info.json").read_text())
     assert saved["expert_queries"]["online_states"] == 0
+    # On the expert-queries axis the whole run stands at its demonstrations: episode 0, 3, 6, final.
+    xs, ys = curve([load_run(tmp_path / "run")], "eval", x="expert_queries")
+    assert xs.tolist() == [demo] * 4 and ys.shape == (1, 4)
 
 
 def test_dagger_counts_every_online_state_it_had_labelled(dataset, tmp_path):
@@ -92,6 +96,9 @@ def test_dagger_counts_every_online_state_it_had_labelled(dataset, tmp_path):
     steps = result["state"]["env_steps"]
     assert result["expert_queries"]["online_states"] == steps > 0
     assert result["expert_queries"]["total"] == result["prefill"]["transitions"] + steps
+    xs, _ = curve([load_run(tmp_path / "run")], "eval", x="expert_queries")
+    assert xs[0] == result["prefill"]["transitions"] and xs[-1] == result["expert_queries"]["total"]
+    assert (np.diff(xs) >= 0).all()
 
 
 def test_self_imitation_needs_an_imitation_term(dataset):

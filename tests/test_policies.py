@@ -76,7 +76,8 @@ def test_staged_repo_is_a_lerobot_policy_and_a_pixelds_network(run, tmp_path):
 
     files = stage_policy(run, tmp_path, TARGET)
     assert files == ["README.md", "config.json", "eval_info.json", "learning_curve.png", "metrics.csv",
-                     "model.safetensors", "train_config.yaml"]  # fmt: skip
+                     "model.safetensors", "policy_postprocessor.json", "policy_preprocessor.json",
+                     "train_config.yaml"]  # fmt: skip
     meta = json.loads((tmp_path / "config.json").read_text())
     space = {"pixels": 90, "num_rotations": 8, "in_hand_size": 24}
     assert meta["type"] == "pixelds" and meta["task"] == "block_stacking" and meta["env"] == {**ENV, **space}
@@ -242,7 +243,7 @@ def test_dry_run_prints_the_card_and_needs_no_token(run, hub, monkeypatch, tmp_p
     monkeypatch.setattr(constants, "HF_TOKEN_PATH", str(tmp_path / "no-token-file"))
     assert main(["push", str(run), "--repo-id", TARGET, "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert "model-index" in out and "would upload 7 files" in out
+    assert "model-index" in out and "would upload 9 files" in out
     assert hub.calls == []
 
 

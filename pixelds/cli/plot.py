@@ -22,6 +22,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="held-out evaluations (the default), training success in a moving window, the "
                         "training loss against updates (default for runs with no online phase), or the "
                         "success on the selection seeds against updates")  # fmt: skip
+    p.add_argument("--x", choices=["episodes", "expert_queries"], default="episodes",
+                   help="x axis of held-out evaluations: online episodes (default), or the expert queries "
+                        "used (demonstration states, online labels, guided actions, tau* of online "
+                        "states; a pure-imitation run is one point)")  # fmt: skip
     p.add_argument("--window", type=int, default=100, help="moving window for --metric train (default: 100)")
     p.add_argument("--title", default="", help="title over the plot (default: none)")
 
@@ -41,7 +45,9 @@ def run(args: argparse.Namespace) -> int:
     metric = args.metric or default_metric(groups)
     if args.metric is None and metric == "loss":
         print("no held-out evaluations during training in these runs: drawing the training loss")
-    out = plot_curves(groups, Path(args.out), metric=metric, window=args.window, title=args.title)
+    if args.x == "expert_queries":
+        metric = "eval"
+    out = plot_curves(groups, Path(args.out), metric=metric, window=args.window, title=args.title, x=args.x)
     table = format_table(results_table(groups))
     table_path = Path(out).with_suffix(".table.md")
     table_path.write_text(table + "\n")

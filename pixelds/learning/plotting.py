@@ -35,6 +35,17 @@ class RunResult:
     loss_updates: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     loss: np.ndarray = field(default_factory=lambda: np.zeros(0))  # training loss logged at those updates
     select_points: list[tuple[int, float]] = field(default_factory=list)  # (updates, selection-seed success)
+    eval_queries: dict[int, int] = field(default_factory=dict)  # online episode -> expert queries by then
+
+    def query_points(self) -> list[tuple[int, float]]:
+        """(expert queries, held-out success) at each evaluation during training, then at the final one."""
+        points = [(self.eval_queries[e], s) for e, s in self.eval_points if e in self.eval_queries]
+        queries = (self.final or {}).get("expert_queries", {}).get("total")
+        if queries is None and self.final and not (self.final.get("state") or {}).get("episode"):
+            queries = (self.final.get("prefill") or {}).get("transitions")  # no online phase: the demos
+        if queries is not None and self.final.get("n_episodes"):
+            points.append((int(queries), self.final["pc_success"] / 100))
+        return points
 
 
 def find_runs(paths: list[str | Path]) -> list[Path]:
@@ -56,6 +67,8 @@ def load_run(root: Path) -> RunResult:
     eps = np.array([int(r["episode"]) for r in online], dtype=np.int64)
     succ = np.array([float(r["train_success"] or 0) for r in online])
     evals = [(int(r["episode"]), float(r["eval_success"])) for r in rows if r.get("eval_success")]
+    queries = {int(r["episode"]): int(r["expert_queries"]) for r in rows
+               if r.get("eval_success") and r.get("expert_queries")}  # fmt: skip
     final = json.loads((root / "eval_info.json").read_text()) if (root / "eval_info.json").is_file() else None
     logged = [r for r in rows if r.get("loss")]
     scored = [r for r in rows if r.get("valid_success")]
@@ -64,20 +77,41 @@ def load_run(root: Path) -> RunResult:
         loss_updates=np.array([int(r["updates"]) for r in logged], dtype=np.int64),
         loss=np.array([float(r["loss"]) for r in logged]),
         select_points=[(int(r["updates"]), float(r["valid_success"])) for r in scored],
+        eval_queries=queries,
     )  # fmt: skip
 
 
 METRICS = ("eval", "train", "loss", "select")
+X_AXES = ("episodes", "expert_queries")
 
 
-def curve(runs: list[RunResult], metric: str, window: int = 100) -> tuple[np.ndarray, np.ndarray] | None:
+def query_curve(runs: list[RunResult]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Held-out success against the expert queries used: the k-th evaluation of every seed (same
+    schedule) at the seeds' mean query count, the final evaluation last; a pure-imitation run is one
+    point, its demonstration states."""
+    points = [r.query_points() for r in runs]
+    k = min(len(p) for p in points)
+    if k == 0:
+        return None
+    xs = np.array([np.mean([p[i][0] for p in points]) for i in range(k)])
+    return xs, np.array([[p[i][1] for i in range(k)] for p in points], dtype=float)
+
+
+def curve(
+    runs: list[RunResult], metric: str, window: int = 100, x: str = "episodes"
+) -> tuple[np.ndarray, np.ndarray] | None:
     """One arm's curve: x values and a (seeds, x) array of y values (NaN where a seed has none), or None.
 
     eval: held-out success at each evaluation point; train: training success in a moving window over
     online episodes, up to the shortest seed; loss: training loss against updates, each seed
     interpolated onto the first seed's logged updates, up to the shortest seed; select: selection-seed
-    success at each scored network's updates.
+    success at each scored network's updates. ``x="expert_queries"`` puts held-out success against the
+    expert queries used instead (:func:`query_curve`).
     """
+    if x == "expert_queries":
+        if metric != "eval":
+            raise ValueError("the expert-queries axis is for held-out evaluations (--metric eval)")
+        return query_curve(runs)
     if metric in ("eval", "select"):
         points = [r.eval_points if metric == "eval" else r.select_points for r in runs]
         xs = sorted({x for p in points for x, _ in p})
@@ -190,7 +224,12 @@ def legend_labels(names: list[str]) -> dict[str, str]:
 
 
 def plot_curves(
-    groups: dict[str, list[RunResult]], out: Path, metric: str = "eval", window: int = 100, title: str = ""
+    groups: dict[str, list[RunResult]],
+    out: Path,
+    metric: str = "eval",
+    window: int = 100,
+    title: str = "",
+    x: str = "episodes",
 ) -> Path:
     import matplotlib
 
@@ -202,7 +241,7 @@ def plot_curves(
     expert_levels = []
     drawn = 0
     for name, runs in groups.items():
-        c = curve(runs, metric, window)
+        c = curve(runs, metric, window, x)
         if c is None:
             continue
         xs, ys = c
@@ -240,6 +279,9 @@ def plot_curves(
         if expert_levels:
             ax.axhline(float(np.mean(expert_levels)), color="k", ls="--", lw=1, label="expert")
         ax.set_xlabel("online episodes")
+        if x == "expert_queries":
+            ax.set_xlabel("expert queries (states whose expert action or tau* training used)")
+            ax.set_xscale("log")
         train_label = f"training success ({window}-episode window)"
         ax.set_ylabel("held-out success" if metric == "eval" else train_label)
         ax.set_ylim(-0.02, 1.02)

@@ -353,7 +353,8 @@ def find_network(path: str | Path, warn: bool = True) -> Path:
     ``warn``, one line on stderr when the checkpoint used is not the one ``eval_info.json`` scored.
     """
     path = Path(path)
-    if (path / "config.json").is_file() and (path / "model.safetensors").is_file():
+    is_run = (path / "config.yaml").is_file()  # a run's own config.json is its LeRobot policy copy
+    if not is_run and (path / "config.json").is_file() and (path / "model.safetensors").is_file():
         return path
     if (path / "network/config.json").is_file():  # a checkpoint folder
         return path / "best" if (path / "best/config.json").is_file() else path / "network"

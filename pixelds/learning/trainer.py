@@ -32,8 +32,9 @@ from pixelds.learning.learner import Learner, LossLog, configure_torch, resolve_
 from pixelds.learning.network_source import resolve_init
 from pixelds.learning.policy import resolve_exploration, select_actions
 from pixelds.learning.prefill import build_buffer
-from pixelds.learning.run_dir import Checkpoint, RunDir, TrainerState
+from pixelds.learning.run_dir import Checkpoint, RunDir, TrainerState, find_network
 from pixelds.learning.schedules import linear_schedule, online_lr, pretrain_lr
+from pixelds.policies.publish import save_lerobot_policy
 
 
 class Trainer:
@@ -97,6 +98,8 @@ class Trainer:
         result.update(prefill=prefill_report, resumed=resumed, state=asdict(s), wall_s=self._elapsed())
         result["expert_queries"] = query_report(self.demo_queries, s.online_queries)
         self.run.write_json("eval_info.json", result)
+        # The run folder is also a LeRobot policy folder of the network it reports (lerobot-eval).
+        save_lerobot_policy(find_network(self.run.root, warn=False), self.run.root, cfg.task)
         return result
 
     def _pretrain(self) -> None:

@@ -63,6 +63,22 @@ class PixeldsConfig(PreTrainedConfig):
             output_features={ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(3,))},
         )
 
+    def fill_from_features(self, dataset: dict | None = None) -> None:
+        """A fresh policy's network: ``arch`` with its defaults, sized by the input pictures (LeRobot
+        sets ``input_features`` from the dataset before it builds the policy); the task and env options
+        from ``dataset`` (``{"task", "env"}`` of a pixelds dataset) where the config names none."""
+        from pixelds.learning.networks.config import network_config
+
+        have = self.input_features or {}
+        if DEPTH not in have or IN_HAND not in have:
+            raise ValueError(f"pixelds policy: a fresh policy needs the input features {DEPTH} and {IN_HAND}")
+        net = network_config(self.arch, pixels=have[DEPTH].shape[-1], in_hand_size=have[IN_HAND].shape[-1])
+        self.config = net.to_dict()
+        dataset = dataset or {}
+        self.task = self.task or dataset.get("task")
+        self.env = {**(dataset.get("env") or {}), **self.env, **net.action_space.as_dict()}
+        self.num_parameters = 0
+
     def network_config(self) -> NetworkConfig:
         if self.format != FORMAT:
             raise ValueError(f"config.json: {self.format!r} is not a pixelds network")

@@ -23,12 +23,26 @@ from .configuration_pixelds import ACTION, DEPTH, EXPERT_ACTION, IN_HAND, STATE,
 MAX_HEIGHT_M = 5.0  # no scene is this tall; a batch above it is in another unit
 
 
+def _dataset_facts(meta) -> dict:
+    """The task and env options in a pixelds dataset's ``meta/pixelds.json`` (LeRobot hands a fresh
+    policy the dataset's metadata); empty for another dataset."""
+    import json
+
+    path = Path(getattr(meta, "root", "") or "") / "meta/pixelds.json"
+    if not path.is_file():
+        return {}
+    data = json.loads(path.read_text())
+    return {"task": data.get("generation", {}).get("task"), "env": data.get("env_config") or {}}
+
+
 class PixeldsPolicy(PreTrainedPolicy):
     config_class = PixeldsConfig
     name = "pixelds"
 
     def __init__(self, config: PixeldsConfig, **kwargs):
         super().__init__(config)
+        if not config.config:  # a fresh policy (lerobot-train --policy.type=pixelds)
+            config.fill_from_features(_dataset_facts(kwargs.get("dataset_meta")))
         self.network = build_network(config.network_config())
 
     def _inputs(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -69,14 +83,23 @@ class PixeldsPolicy(PreTrainedPolicy):
         return loss, {"loss_ce": float(loss.detach()), "labelled": int(labelled.sum())}
 
     def get_optim_params(self):
+        # LeRobot saves the optimiser state with safetensors, which refuses the channels-last layout
+        # pixelds keeps conv weights in (and Adam's moments copy it): training under LeRobot uses the
+        # default layout. Only lerobot-train asks for these; evaluation keeps pixelds' layout.
+        self.network.to(memory_format=torch.contiguous_format)
         return self.network.parameters()
 
     def reset(self) -> None:
         pass  # no observation history or action queue
 
     def _save_pretrained(self, save_directory: Path) -> None:
+        from .processor_pixelds import make_pixelds_pre_post_processors
+
         self.config._save_pretrained(save_directory)
         save_weights(self.network, Path(save_directory) / WEIGHTS_FILE)
+        # lerobot-eval loads the processors from the policy folder: every saved policy carries them.
+        for pipeline in make_pixelds_pre_post_processors(self.config):
+            pipeline.save_pretrained(save_directory)
 
     @classmethod
     def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):

@@ -51,6 +51,28 @@ def _check_reported(run: Path, info: dict, folder: Path) -> None:
         )
 
 
+def save_lerobot_policy(folder: str | Path, out: str | Path, task: str | None = None):
+    """The network in ``folder`` as a LeRobot policy folder ``out`` (``config.json`` of type ``pixelds``,
+    ``model.safetensors``, the processors); the network and its task (``task`` where the network's
+    config.json names none)."""
+    from pixelds.learning.networks import load_network
+    from pixelds.learning.networks.checkpoint import network_meta
+
+    from .configuration_pixelds import PixeldsConfig
+    from .modeling_pixelds import PixeldsPolicy
+
+    folder, out = Path(folder), Path(out)
+    stored = json.loads((folder / "config.json").read_text())
+    net = load_network(folder)
+    task = stored.get("task") or task
+    out.mkdir(parents=True, exist_ok=True)
+    meta = network_meta(net, task, stored.get("env"), stored.get("run"))
+    policy = PixeldsPolicy(PixeldsConfig.from_meta(meta))
+    policy.network.load_state_dict(net.state_dict())
+    policy.save_pretrained(out)  # through LeRobot's HubMixin
+    return net, task
+
+
 def stage_policy(
     run: str | Path,
     out: str | Path,
@@ -61,26 +83,14 @@ def stage_policy(
     """Write the files of the policy repo for ``run`` into ``out``; the repo paths, sorted."""
     check_license(license)
     from pixelds.learning.algorithms import ALGORITHMS
-    from pixelds.learning.networks import load_network
-    from pixelds.learning.networks.checkpoint import network_meta
     from pixelds.learning.plotting import group_runs, load_run, plot_curves
-
-    from .configuration_pixelds import PixeldsConfig
-    from .modeling_pixelds import PixeldsPolicy
 
     run, out = Path(run).expanduser(), Path(out)
     info = _reported_eval(run)
     folder = find_network(run, warn=False)  # refused below instead
     _check_reported(run, info, folder)
-    stored = json.loads((folder / "config.json").read_text())
-    net = load_network(folder)
     train_config = load_yaml(run / "config.yaml")
-    task = stored.get("task") or train_config.get("task")
-
-    out.mkdir(parents=True, exist_ok=True)
-    policy = PixeldsPolicy(PixeldsConfig.from_meta(network_meta(net, task, stored.get("env"))))
-    policy.network.load_state_dict(net.state_dict())
-    policy.save_pretrained(out)  # config.json + model.safetensors through LeRobot's HubMixin
+    net, task = save_lerobot_policy(folder, out, task=train_config.get("task"))
     (out / "train_config.yaml").write_text(yaml.safe_dump(train_config, sort_keys=False))
     shutil.copy(run / "eval_info.json", out / "eval_info.json")
     curve = None
