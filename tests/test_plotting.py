@@ -85,6 +85,24 @@ def test_online_runs_keep_the_held_out_curve(tmp_path):
         curve(groups["ft"], "reward")
 
 
+def test_expert_queries_axis_puts_imitation_at_its_demonstrations_and_draws_every_seed(tmp_path):
+    """Two seeds of pure imitation from 100 demonstration states (runs written before expert-query
+    counts: the pre-fill says how many) are one point there; --per-seed draws them too."""
+    for seed, succ in ((0, [1, 0]), (1, [1, 1])):
+        root = _imitation(tmp_path, seed, [2.0, 1.0], [1, 2], succ)
+        info = json.loads((root / "eval_info.json").read_text())
+        info.update(prefill={"transitions": 100}, state={"episode": 0})
+        (root / "eval_info.json").write_text(json.dumps(info))
+    groups = group_runs([load_run(tmp_path / f"bc/seed-{s}") for s in (0, 1)])
+    xs, ys = curve(groups["imitation-x"], "eval", x="expert_queries")
+    assert xs.tolist() == [100] and ys.tolist() == [[0.5], [1.0]]
+    with pytest.raises(ValueError, match="--metric eval"):
+        curve(groups["imitation-x"], "loss", x="expert_queries")
+    png = tmp_path / "q.png"
+    assert main(["plot", str(tmp_path / "bc"), "--x", "expert_queries", "--per-seed", "--out", str(png)]) == 0
+    assert png.stat().st_size > 0
+
+
 def test_legend_drops_the_recipe_prefix_all_arms_share():
     arms = ["thesis_cpu-4.3-block_stacking-dqn", "thesis_cpu-4.3-block_stacking-dqn_qstar",
             "thesis_cpu-4.3-block_stacking-adet_qstar"]  # fmt: skip

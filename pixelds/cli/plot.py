@@ -26,6 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="x axis of held-out evaluations: online episodes (default), or the expert queries "
                         "used (demonstration states, online labels, guided actions, tau* of online "
                         "states; a pure-imitation run is one point)")  # fmt: skip
+    p.add_argument("--per-seed", action="store_true", help="also draw every seed's curve (dotted)")
     p.add_argument("--window", type=int, default=100, help="moving window for --metric train (default: 100)")
     p.add_argument("--title", default="", help="title over the plot (default: none)")
 
@@ -47,7 +48,15 @@ def run(args: argparse.Namespace) -> int:
         print("no held-out evaluations during training in these runs: drawing the training loss")
     if args.x == "expert_queries":
         metric = "eval"
-    out = plot_curves(groups, Path(args.out), metric=metric, window=args.window, title=args.title, x=args.x)
+    out = plot_curves(
+        groups,
+        Path(args.out),
+        metric=metric,
+        window=args.window,
+        title=args.title,
+        x=args.x,
+        per_seed=args.per_seed,
+    )
     table = format_table(results_table(groups))
     table_path = Path(out).with_suffix(".table.md")
     table_path.write_text(table + "\n")

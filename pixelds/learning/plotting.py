@@ -230,6 +230,7 @@ def plot_curves(
     window: int = 100,
     title: str = "",
     x: str = "episodes",
+    per_seed: bool = False,
 ) -> Path:
     import matplotlib
 
@@ -261,6 +262,9 @@ def plot_curves(
             ms=3,
         )[0]
         ax.fill_between(xs, mean - se, mean + se, color=line.get_color(), alpha=0.2, lw=0)
+        if per_seed and len(runs) > 1:
+            for y in ys:
+                ax.plot(xs, y, color=line.get_color(), lw=0.7, ls=":", alpha=0.8)
         expert_levels += [r.final["expert"]["pc_success"] / 100 for r in runs
                           if r.final and isinstance(r.final.get("expert"), dict)]  # fmt: skip
     if not drawn:
