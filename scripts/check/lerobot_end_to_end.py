@@ -104,18 +104,26 @@ def compare(policy: str, task: str, episodes: int, work: Path, batch: int) -> di
             "pixelds_eval": px, "ci": [lo, hi]}  # fmt: skip
 
 
-def lerobot_train(dataset: Path, steps: int, batch_size: int, work: Path, task: str, episodes: int) -> dict:
+def lerobot_train(
+    dataset: Path, steps: int, batch_size: int, work: Path, task: str, episodes: int, batch: int
+) -> dict:
     out_dir = work / "lerobot_train"
+    # The train split, as pixelds' recipes use it (LeRobot trains on every episode unless told).
+    split = json.loads((dataset / "meta/pixelds.json").read_text())["split"]["train_episodes"]
     cmd = [str(BIN / "lerobot-train"), "--policy.type=pixelds", f"--dataset.repo_id=local/{dataset.name}",
+           f"--dataset.episodes=[{','.join(map(str, split))}]",
            f"--dataset.root={dataset.resolve()}", f"--steps={steps}", f"--batch_size={batch_size}",
            "--policy.push_to_hub=false", f"--save_freq={steps}", f"--log_freq={max(1, steps // 10)}",
            "--eval_freq=0", "--num_workers=0", "--wandb.enable=false", f"--output_dir={out_dir}"]  # fmt: skip
     wall, _ = run(cmd, work)
     ckpt = out_dir / "checkpoints" / f"{steps:06d}" / "pretrained_model"
-    print(f"== lerobot-train: {steps} steps of batch {batch_size} in {wall:.0f} s -> {ckpt}")
+    print(
+        f"== lerobot-train: {steps} steps of batch {batch_size} on the {len(split)} train-split episodes "
+        f"in {wall:.0f} s -> {ckpt}"
+    )
     result = {"command": " ".join(c for c in cmd if "output_dir" not in c), "wall_s": wall,
               "checkpoint": str(ckpt)}  # fmt: skip
-    result["eval"] = compare(str(ckpt), task, episodes, work, batch=episodes)
+    result["eval"] = compare(str(ckpt), task, episodes, work, batch)
     return result
 
 
@@ -146,7 +154,7 @@ def main() -> None:
         if args.train_dataset:
             task = args.train_task or (args.task[0] if args.task else "block_stacking")
             train = lerobot_train(args.train_dataset, args.train_steps, args.train_batch, work, task,
-                                  min(args.episodes, 20))  # fmt: skip
+                                  args.episodes, args.batch)  # fmt: skip
             report["train"] = train
             ok &= report["train"]["eval"]["agree"] == report["train"]["eval"]["episodes"]
     if args.out:

@@ -1,0 +1,88 @@
+"""What each expert label buys on one task: held-out success against the expert queries used, for pure
+imitation from 1-50 demonstrations (one point per demonstration count, joined: the demonstrations
+curve), fine-tuning without the expert (a vertical run of points: its queries stay its demonstrations)
+and DAgger (every online state labelled: the curve moves right). Writes the picture and prints its
+table (mean over seeds; the final point's 95% Wilson interval over all its test episodes).
+
+  python scripts/studies/plot_expert_effort.py --imitation results/demos/house_building_4 \\
+      --arm results/no_expert/house_building_4 --arm results/no_expert/house_building_4_dagger \\
+      --out results/no_expert/house_building_4_expert_effort.png
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from pixelds.learning.plotting import find_runs, group_runs, load_run, query_curve, results_table
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--imitation", type=Path, help="sweep folder of pure-imitation arms (demos_NN)")
+    ap.add_argument("--arm", type=Path, action="append", default=[], help="sweep folder of online arms")
+    superseded = ["before_relayout", "demos_50_select", "demos_50_no_relayout"]
+    ap.add_argument("--skip", nargs="*", default=superseded, help="imitation arm folders to leave out")
+    ap.add_argument("--title", default="")
+    ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args()
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.4))
+    rows = []
+    if args.imitation:
+        arms = [p for p in sorted(args.imitation.iterdir()) if p.is_dir() and p.name not in args.skip]
+        points = []
+        for arm in arms:
+            groups = group_runs([load_run(r) for r in find_runs([arm])])
+            for name, runs in groups.items():
+                c = query_curve(runs)
+                if c is not None:
+                    points.append((c[0][-1], float(np.mean(c[1][:, -1])), name, runs))
+        points.sort()
+        ax.plot([p[0] for p in points], [p[1] for p in points], "o-", color="k", label="pure imitation")
+        rows += [(name, x, y, runs) for x, y, name, runs in points]
+    for sweep in args.arm:
+        for name, runs in group_runs([load_run(r) for r in find_runs([sweep])]).items():
+            c = query_curve(runs)
+            if c is None:
+                continue
+            xs, ys = c
+            mean = np.mean(ys, axis=0)
+            line = ax.plot(xs, mean, "o-", ms=3, label=f"{name} ({len(runs)} seeds)")[0]
+            # A run without the expert stands at one x: say where it starts and where it ends.
+            for i, text in ((0, "after pretraining"), (-1, "final")):
+                ax.annotate(text, (xs[i], mean[i]), xytext=(6, -3), textcoords="offset points", fontsize=7,
+                            color=line.get_color())  # fmt: skip
+            rows.append((name, xs[-1], mean[-1], runs))
+    ax.set_xscale("log")
+    ax.set_xlabel("expert queries (states whose expert action or tau* training used)")
+    ax.set_ylabel("held-out success")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    if args.title:
+        ax.set_title(args.title)
+    fig.tight_layout()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=120)
+    print("| arm | seeds | expert queries (mean) | final held-out success | 95% CI | per seed |")
+    print("|---|---|---|---|---|---|")
+    for name, x, _, runs in rows:
+        t = results_table({name: runs})[0]
+        if not t["episodes"]:
+            continue
+        per = ", ".join(f"{p:.0f}%" for p in t["per_seed"])
+        ci = f"{t['ci95'][0]:.1%}-{t['ci95'][1]:.1%}"
+        print(f"| {name} | {t['finished']} | {x:.0f} | {t['success']:.1%} | {ci} | {per} |")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
