@@ -56,6 +56,29 @@ def test_every_shipped_recipe_resolves(path):
         assert cfg.augment.per_batch and ft.augment.per_batch_online and not ft.augment.per_batch
         assert cfg.pretrain.warmup == ft.pretrain.warmup and cfg.pretrain.updates > ft.pretrain.updates
         assert cfg.pretrain.lr_end is not None and cfg.pretrain.lr_end < cfg.algo.lr / 10
+    if path.parent.name == "no_expert" or path.stem.endswith("_dagger"):
+        # No-expert runs and their DAgger comparison start from the same behaviour cloning.
+        assert all(r.config.online.expert_access == (path.parent.name != "no_expert") for r in runs)
+        if path.stem.endswith("_dagger"):
+            ref = {
+                r.config.name.rsplit("-", 1)[-1]: r.config
+                for r in plan_runs(
+                    load_recipe(path.with_name(path.stem.removesuffix("_dagger") + ".yaml")),
+                    Path("/tmp/never"),
+                )
+            }
+            for r in runs:
+                d = ref[r.config.name.rsplit("-", 1)[-1]]
+                assert (r.config.datasets, r.config.network, r.config.augment) == (
+                    d.datasets,
+                    d.network,
+                    d.augment,
+                )
+                assert (
+                    r.config.pretrain.updates == d.pretrain.updates
+                    and r.config.pretrain.lr_end == d.pretrain.lr_end
+                )
+        return
     if path.parent.name == "demos":  # the curve's last point is the imitation recipe itself
         demos_50 = next(r.config for r in runs if r.config.name.endswith("demos_50"))
         imit = plan_runs(load_recipe(path.parents[1] / "imitation" / path.name), Path("/tmp/never"))[0].config
