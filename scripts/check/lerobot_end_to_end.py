@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import subprocess
 import sys
@@ -35,16 +34,6 @@ print(json.dumps({"lerobot": lerobot.__version__, "pixelds": pixelds.__file__, "
                   "env": "pixelds" in EnvConfig.get_known_choices(),
                   "policy_class": get_policy_class("pixelds").__module__}))
 """
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (0.0, 0.0)
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return (max(0.0, 100 * (c - h)), min(100.0, 100 * (c + h)))
 
 
 def run(cmd: list[str], cwd: Path) -> tuple[float, str]:
@@ -93,8 +82,10 @@ def compare(policy: str, task: str, episodes: int, work: Path, batch: int) -> di
     le = lerobot_eval(policy, task, episodes, work, batch)
     px = pixelds_eval(policy, task, episodes, work)
     same = sum(a == b for a, b in zip(le["successes"], px["successes"], strict=True))
+    from pixelds.learning.plotting import wilson
+
     k = sum(px["successes"])
-    lo, hi = wilson(k, episodes)
+    lo, hi = (100 * b for b in wilson(k, episodes))
     print(f"== {task}: {policy}")
     print(f"   lerobot-eval  {le['pc_success']:5.1f}%  {le['wall_s']:6.1f} s  {le['command']}")
     print(f"   pixelds eval  {px['pc_success']:5.1f}%  {px['wall_s']:6.1f} s  {px['command']}")
