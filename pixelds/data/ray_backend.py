@@ -124,7 +124,11 @@ def run_ray(
                 try:
                     blob, timing = ray.get(ref)
                 except ray.exceptions.RayError as exc:
-                    for other in pending:
+                    # Stop only tasks still running: force-cancelling one that has already ended (this
+                    # one, or another that finished meanwhile) aborts Ray 2.61's driver with a failed check.
+                    others = [other for other in pending if other != ref]
+                    running = set(others) - set(ray.wait(others, num_returns=len(others), timeout=0)[0])
+                    for other in running:
                         ray.cancel(other, force=True)
                     raise PixeldsError(_task_failure(exc, *pending[ref])) from None
                 info = _unpack(paths, blob)
