@@ -17,7 +17,7 @@ datasets:
 augment: {copies: 49, per_batch: true, relayout: 0.5}
 pretrain: {updates: 4000, algo: bc, lr: 1.0e-3, warmup: 500, lr_end: 1.0e-5}
 online:
-  episodes: 1500
+  episodes: 1000
   workers: 1
   updates_per_step: 0.25
   eps_start: 0.0          # DAgger: the learner's own actions; the expert only labels
