@@ -214,10 +214,16 @@ def _cli(root: Path, *extra: str, fault: str | None = None) -> subprocess.Comple
     return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
 
 
+# Two kill points in the default suite (mid-write, mid-swap); the other three with -m slow (CI runs both).
 @pytest.mark.parametrize(
     "fault",
-    ["rollout:6", "save_episode:3", "finalize:2", "merge:1", "swap:1"],
-    ids=["mid-episode", "mid-write", "before-finalize", "before-swap", "mid-swap"],
+    [
+        pytest.param("rollout:6", id="mid-episode", marks=pytest.mark.slow),
+        pytest.param("save_episode:3", id="mid-write"),
+        pytest.param("finalize:2", id="before-finalize", marks=pytest.mark.slow),
+        pytest.param("merge:1", id="before-swap", marks=pytest.mark.slow),
+        pytest.param("swap:1", id="mid-swap"),
+    ],
 )
 def test_sigkill_then_resume_gives_the_same_dataset(tmp_path, baseline, fault):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset

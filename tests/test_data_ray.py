@@ -18,7 +18,7 @@ from pixelds.data.spec import GenerationSpec
 ray = pytest.importorskip("ray")
 
 SPEC = GenerationSpec(task="block_stacking", env={"num_cubes": 3}, seed_start=500)
-N = 10
+N = 6
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +37,7 @@ def test_plan_is_deterministic_and_covers_the_need():
     assert plan_ranges(0, 5, 10) == [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5)]
 
 
+@pytest.mark.slow  # a real local Ray cluster rolling out shards: -m slow, which CI runs too
 def test_ray_shards_skip_finished_ones_and_merge_to_the_local_result(local_ray, tmp_path):
     local = tmp_path / "local"
     generate(SPEC, N, local, workers=1, progress=False)

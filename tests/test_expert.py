@@ -56,14 +56,24 @@ def _situation(task: str, s) -> str | None:
     return None
 
 
-@pytest.mark.parametrize("task", list(TASKS))
+# States checked per task: enough to pass the diversity and situation checks below with margin (with
+# these seeds both are met after about 690, 440, 30, 490 and 60 states), and no more, for the suite's time.
+STATES_CHECKED = {"block_stacking": 1000, "house_building_1": 700, "house_building_2": 300,
+                  "house_building_3": 750, "house_building_4": 300}  # fmt: skip
+
+
+# block_stacking and house_building_4 in the default suite, the other three with -m slow (CI runs both).
+@pytest.mark.parametrize(
+    "task", [pytest.param(t, marks=[] if t in ("block_stacking", "house_building_4") else pytest.mark.slow)
+             for t in TASKS],
+)  # fmt: skip
 def test_tau_matches_exhaustive_search_on_reached_states(task):
     env = pixelds.make(task)
     exhaustive = ExhaustiveTau(env.task.objects, env.task.goal)
     rng = np.random.default_rng(123)
     env.action_space.seed(123)
     checked, distinct, seed, situations = 0, set(), 1000, set()
-    while checked < 1000:
+    while checked < STATES_CHECKED[task]:
         p_random = 1.0 if seed % 2 else 0.3  # a random policy and an expert acting randomly 30% of the time
         obs, info = env.reset(seed=seed)
         seed += 1

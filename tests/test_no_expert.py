@@ -91,7 +91,10 @@ def test_no_expert_run_stores_only_its_successes_and_counts_no_online_queries(da
 
 
 def test_dagger_counts_every_online_state_it_had_labelled(dataset, tmp_path):
-    cfg = from_dict(TrainConfig, {**_cfg(dataset, eps_start=0.0, eps_end=0.0), "algo": {"name": "dagger"}})
+    cfg = {**_cfg(dataset, eps_start=0.0, eps_end=0.0, episodes=4),
+           "algo": {"name": "dagger", "batch_size": 4}, "pretrain": {"updates": 20},
+           "eval": {"every": 2, "episodes": 1, "final_episodes": 0}}  # fmt: skip
+    cfg = from_dict(TrainConfig, cfg)  # a short run without a final evaluation: the counts are the point
     result = Trainer(cfg, tmp_path / "run", progress=False).train()
     steps = result["state"]["env_steps"]
     assert result["expert_queries"]["online_states"] == steps > 0

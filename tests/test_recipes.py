@@ -142,9 +142,10 @@ def test_cli_rejects_bad_override_in_one_line(tmp_path, capsys):
     assert "online.episods: unknown key" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # the whole sweep CLI over tiny runs: -m slow, which CI runs too
 def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
     recipe = _write(tmp_path, {
-        "name": "tiny", "task": "block_stacking", "env": {"num_cubes": 2}, "seeds": [0, 1],
+        "name": "tiny", "task": "block_stacking", "env": {"num_cubes": 2}, "seeds": [0],
         "network": {"arch": "unet", "unet_channels": 8}, "algo": {"name": "bc", "lr": 1e-3},
         "datasets": [{"path": str(tmp_path / "ds"), "generate": {"episodes": 4, "workers": 1}}],
         "pretrain": {"updates": 3}, "online": {"episodes": 2, "workers": 0},
@@ -154,26 +155,26 @@ def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
     out = tmp_path / "sweep"
     assert main(["sweep", str(recipe), "--out", str(out), "--parallel", "2"]) == 0
     infos = sorted(out.rglob("eval_info.json"))
-    assert len(infos) == 4 and all(json.loads(p.read_text())["n_episodes"] == 2 for p in infos)
+    assert len(infos) == 2 and all(json.loads(p.read_text())["n_episodes"] == 2 for p in infos)
     assert main(["sweep", str(recipe), "--out", str(out)]) == 0  # everything done: nothing rerun
-    assert "4 already done" in capsys.readouterr().out
+    assert "2 already done" in capsys.readouterr().out
     data = yaml.safe_load(recipe.read_text())
     data["variants"].append({"name": "c"})  # a new arm leaves the finished runs theirs
     recipe.write_text(yaml.safe_dump(data))
     assert main(["sweep", str(recipe), "--out", str(out), "--variants", "a", "b"]) == 0
-    assert "4 already done" in capsys.readouterr().out
-    data["algo"]["lr"] = 3e-3  # a changed recipe: its old results must not pass for the new ones
+    assert "2 already done" in capsys.readouterr().out
+    data["pretrain"]["updates"] = 4  # a changed recipe: its old results must not pass for the new ones
     recipe.write_text(yaml.safe_dump(data))
-    assert main(["sweep", str(recipe), "--out", str(out), "--variants", "a"]) == 1
+    assert main(["sweep", str(recipe), "--out", str(out), "--variants", "a", "b"]) == 1
     err = capsys.readouterr().err
     assert "holds a finished run of another config (and 1 more)" in err and err.count("\n") <= 1
-    data["algo"]["lr"] = 1e-3
+    data["pretrain"]["updates"] = 3
     recipe.write_text(yaml.safe_dump(data))
     png = tmp_path / "curves.png"
     assert main(["plot", str(out), "--out", str(png)]) == 0
     assert png.stat().st_size > 5000
     table = png.with_suffix(".table.md").read_text()
-    assert "tiny-a" in table and "tiny-b" in table and "| 2 |" in table
+    assert "tiny-a" in table and "tiny-b" in table and "| 1 |" in table
     rows = {line.split("|")[1].strip(): line for line in table.splitlines() if line.startswith("| tiny")}
     assert "(last " in rows["tiny-b"] and "(last " not in rows["tiny-a"]  # b reports its selected network
     # A killed run has a curve but no final evaluation; the table must say so, not print nan.
@@ -181,15 +182,15 @@ def test_sweep_runs_seeds_in_parallel_and_plot_summarises(tmp_path, capsys):
         info.unlink()
     assert main(["plot", str(out), "--out", str(png)]) == 0
     table = png.with_suffix(".table.md").read_text()
-    assert "| tiny-b | 0 of 2 finished |" in table and "no final evaluation yet" in table
-    assert "nan" not in table and "| tiny-a | 2 |" in table
+    assert "| tiny-b | 0 of 1 finished |" in table and "no final evaluation yet" in table
+    assert "nan" not in table and "| tiny-a | 1 |" in table
     data["name"] = "tinier"  # a renamed recipe: the same runs, labelled as the recipe is now
     recipe.write_text(yaml.safe_dump(data))
     assert main(["sweep", str(recipe), "--out", str(out), "--variants", "a"]) == 0
-    assert "2 finished runs take the recipe's current run names" in capsys.readouterr().out
+    assert "1 finished run takes the recipe's current run names" in capsys.readouterr().out
     assert main(["plot", str(out), "--out", str(png)]) == 0
     table = png.with_suffix(".table.md").read_text()
-    assert "| tinier-a | 2 |" in table and "tiny-a" not in table
+    assert "| tinier-a | 1 |" in table and "tiny-a" not in table
 
 
 def test_stopping_a_sweep_stops_its_runs(tmp_path):

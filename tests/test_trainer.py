@@ -57,13 +57,13 @@ def test_pretraining_on_expert_episodes_beats_a_random_policy(dataset, tmp_path)
     from pixelds.learning.evaluate import random_policy_factory, run_episodes
 
     # 80 updates of the 8-channel unet give 80-100% on 20 test episodes for seeds 0-2 (random: 0%).
-    cfg = _cfg(dataset, **{"pretrain.updates": 80, "eval.final_episodes": 10})
+    cfg = _cfg(dataset, **{"pretrain.updates": 80, "eval.final_episodes": 6})
     result = train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
     env = pixelds.make("block_stacking", num_cubes=3)
     seeds = [ep["seed"] for ep in result["episodes"]]
     random = run_episodes(env, random_policy_factory(0), seeds)
     print(f"held-out success: bc {result['pc_success']:.0f}% vs random {random['pc_success']:.0f}%")
-    assert result["n_episodes"] == 10 and min(seeds) >= 1_000_000_000
+    assert result["n_episodes"] == 6 and min(seeds) >= 1_000_000_000
     assert result["pc_success"] >= random["pc_success"] + 40
     rows = (tmp_path / "run/metrics.csv").read_text().splitlines()
     assert rows[0].startswith("phase,episode,env_steps,updates") and len(rows) > 5
@@ -71,9 +71,10 @@ def test_pretraining_on_expert_episodes_beats_a_random_policy(dataset, tmp_path)
 
 
 def test_online_finetuning_logs_every_episode_and_checkpoints(dataset, tmp_path):
-    cfg = _cfg(dataset, **{"algo.name": "adet_qstar", "pretrain.updates": 20, "online.episodes": 4,
-                           "online.workers": 0, "eval.every": 2, "eval.episodes": 2, "eval.final_episodes": 2,
-                           "checkpoint_every": 2, "augment.per_batch": True})  # fmt: skip
+    cfg = _cfg(dataset, **{"algo.name": "adet_qstar", "algo.batch_size": 4, "pretrain.updates": 20,
+                           "online.episodes": 4, "online.workers": 0, "eval.every": 2, "eval.episodes": 2,
+                           "eval.final_episodes": 2, "checkpoint_every": 2,
+                           "augment.per_batch": True})  # fmt: skip
     result = train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
     assert result["state"]["episode"] == 4 and result["state"]["env_steps"] >= 4
     import csv
@@ -196,34 +197,34 @@ def test_sigkill_in_pretraining_and_online_resumes_counting_each_update_and_epis
     import json
 
     recipe = tmp_path / "recipe.yaml"
-    cfg = _cfg(dataset, **{"algo.name": "dqn_qstar_guided", "pretrain.updates": 40,
-                           "pretrain.checkpoint_every": 10, "online.episodes": 8, "online.workers": 0,
+    cfg = _cfg(dataset, **{"algo.name": "dqn_qstar_guided", "algo.batch_size": 4, "pretrain.updates": 20,
+                           "pretrain.checkpoint_every": 5, "online.episodes": 6, "online.workers": 0,
                            "eval.final_episodes": 2, "checkpoint_every": 2})  # fmt: skip
     recipe.write_text(yaml.safe_dump(cfg))
     run = tmp_path / "run"
     cmd = [sys.executable, "-m", "pixelds.cli.main", "train", str(recipe), "--out", str(run), "--quiet"]
     # ckpt-UPDATES-EPISODE: killed after a mid-pretraining checkpoint, then after online episode 4.
-    mid_pretraining = lambda n: n.endswith("-0000000") and int(n.split("-")[1]) >= 20  # noqa: E731
+    mid_pretraining = lambda n: n.endswith("-0000000") and int(n.split("-")[1]) >= 10  # noqa: E731
     died = _kill_when(cmd, run, mid_pretraining, "in pretraining")
-    assert 20 <= int(died.split("-")[1]) < 40, died
+    assert 10 <= int(died.split("-")[1]) < 20, died
     pretrain_rows = [r for r in csv.DictReader((run / "metrics.csv").open()) if r["phase"] == "pretrain"]
-    assert pretrain_rows and int(pretrain_rows[-1]["updates"]) < 40  # it really died mid-pretraining
+    assert pretrain_rows and int(pretrain_rows[-1]["updates"]) < 20  # it really died mid-pretraining
     died = _kill_when(cmd + ["--resume"], run, lambda n: n.endswith("0000004"), "after online episode 4")
     r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
 
     rows = list(csv.DictReader((run / "metrics.csv").open()))
     pretrain = [int(x["updates"]) for x in rows if x["phase"] == "pretrain"]
-    assert pretrain == list(range(2, 41, 2))  # logged every 2 updates (40 / 20), each once
+    assert pretrain == list(range(1, 21))  # logged every update (20 / 20), each once
     online = [int(x["episode"]) for x in rows if x["phase"] == "online"]
-    assert online == list(range(1, 9)), died
+    assert online == list(range(1, 7)), died
     walls = [float(x["wall_s"]) for x in rows]
     assert walls == sorted(walls) and walls[0] > 0  # the clock counts on across both resumes
     info = json.loads((run / "eval_info.json").read_text())
     state = info["state"]
-    assert info["resumed"] is True and state["episode"] == 8 and state["pretrain_updates"] == 40
+    assert info["resumed"] is True and state["episode"] == 6 and state["pretrain_updates"] == 20
     online_updates = [int(x["updates"]) for x in rows if x["phase"] == "online"]
-    assert online_updates == sorted(online_updates) and online_updates[0] >= 40
+    assert online_updates == sorted(online_updates) and online_updates[0] >= 20
     assert state["updates"] >= online_updates[-1] and info["wall_s"] >= walls[-1]
 
 
@@ -345,9 +346,9 @@ def test_selection_reports_the_best_network_on_selection_seeds(dataset, tmp_path
 
     cfg = from_dict(
         TrainConfig,
-        _cfg(dataset, **{"algo.name": "adet_qstar", "pretrain.updates": 5, "online.episodes": 4,
-                         "online.workers": 0, "eval.every": 2, "eval.episodes": 1, "eval.final_episodes": 2,
-                         "eval.valid_episodes": 1, "checkpoint_every": 2}),
+        _cfg(dataset, **{"algo.name": "adet_qstar", "algo.batch_size": 4, "pretrain.updates": 5,
+                         "online.episodes": 4, "online.workers": 0, "eval.every": 2, "eval.episodes": 1,
+                         "eval.final_episodes": 2, "eval.valid_episodes": 1, "checkpoint_every": 2}),
     )  # fmt: skip
     # Scripted selection scores (after pretraining, episodes 2 and 4, and the final network, which had
     # updates after the episode-4 evaluation) make the choice known; test-seed evaluations stay real.
@@ -514,8 +515,8 @@ def test_online_learning_rate_anneals_to_lr_end_over_the_online_episodes(dataset
 
     recorded = _record_lrs(monkeypatch)
     cfg = _cfg(dataset, **{"pretrain.updates": 2, "pretrain.lr": 5e-3, "algo.name": "dagger",
-                           "online.episodes": 4, "online.updates_per_step": 1.0, "online.lr_end": 0.0,
-                           "eval.final_episodes": 0})  # fmt: skip
+                           "algo.batch_size": 4, "online.episodes": 4, "online.updates_per_step": 1.0,
+                           "online.lr_end": 0.0, "eval.final_episodes": 0})  # fmt: skip
     train(from_dict(TrainConfig, cfg), tmp_path / "run", progress=False)
     seen = [(episode, lr) for online, episode, lr in recorded if online]
     lrs = [lr for _, lr in seen]

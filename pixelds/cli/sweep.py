@@ -88,7 +88,8 @@ def run(args: argparse.Namespace) -> int:
         )
     relabelled = sum(RunDir(r.out).relabel(r.config.name) for r in runs if _status(r.out) == "done")
     if relabelled:
-        print(f"{relabelled} finished runs take the recipe's current run names")
+        these = "1 finished run takes" if relabelled == 1 else f"{relabelled} finished runs take"
+        print(f"{these} the recipe's current run names")
     todo = [r for r in runs if _status(r.out) != "done"]
     print(f"{len(runs)} runs ({len(runs) - len(todo)} already done) -> {out_root}")
     # Datasets shared by several runs are made once, here, rather than raced for by the runs.

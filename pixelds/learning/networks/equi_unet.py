@@ -59,6 +59,23 @@ def _e2cnn():
     return gspaces, enn
 
 
+_HE_VARIANCES: dict[tuple, torch.Tensor] = {}
+
+
+def _he_variances(conv, kernel_size: int) -> torch.Tensor:
+    """e2cnn's generalised He variances of ``conv``'s basis weights, cached by field types and kernel.
+
+    They depend only on the basis, and computing them was more than half of building an ``equi_unet``
+    (the learner builds two, tests many); the random draw stays the caller's, so weights are unchanged.
+    """
+    key = (conv.in_type, conv.out_type, kernel_size)
+    if key not in _HE_VARIANCES:
+        from e2cnn.nn.init import _generalized_he_init_variances
+
+        _HE_VARIANCES[key] = _generalized_he_init_variances(conv.basisexpansion)
+    return _HE_VARIANCES[key]
+
+
 class SteerableConv(nn.Module):
     """A convolution with e2cnn steerable filters, equivariant from one field type to another.
 
@@ -73,7 +90,10 @@ class SteerableConv(nn.Module):
         _, enn = _e2cnn()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # e2cnn's basis sampling warns about uint8 masks
-            self.conv = enn.R2Conv(in_type, out_type, kernel_size, padding=kernel_size // 2)
+            self.conv = enn.R2Conv(in_type, out_type, kernel_size, padding=kernel_size // 2, initialize=False)
+        with torch.no_grad():  # e2cnn's own init, its per-basis variances computed once per layer shape
+            weights = self.conv.weights
+            weights.copy_(_he_variances(self.conv, kernel_size) * torch.randn_like(weights))
         for module in self.conv.modules():
             for name, _ in module.named_buffers(recurse=False):
                 module._non_persistent_buffers_set.add(name)  # the sampled basis is rebuilt from the types
