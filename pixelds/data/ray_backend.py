@@ -127,7 +127,7 @@ def run_ray(
                     # Stop only tasks still running: force-cancelling one that has already ended (this
                     # one, or another that finished meanwhile) aborts Ray 2.61's driver with a failed check.
                     others = [other for other in pending if other != ref]
-                    running = set(others) - set(ray.wait(others, num_returns=len(others), timeout=0)[0])
+                    _, running = ray.wait(others, num_returns=len(others), timeout=0)
                     for other in running:
                         ray.cancel(other, force=True)
                     raise PixeldsError(_task_failure(exc, *pending[ref])) from None
