@@ -33,7 +33,7 @@ fi
 pip=("$VENV/bin/python" -m pip)
 "${pip[@]}" install --quiet --upgrade pip
 
-want="lerobot==$LEROBOT_VERSION $(cat pyproject.toml plugins/lerobot_policy_pixelds/pyproject.toml | sha256sum | cut -c1-16)"
+want="lerobot[dataset,training]==$LEROBOT_VERSION $(cat pyproject.toml plugins/lerobot_policy_pixelds/pyproject.toml | sha256sum | cut -c1-16)"
 stamp=$VENV/.pixelds-installed
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
   echo "== $VENV is up to date ($want)"
@@ -55,8 +55,8 @@ fi
 echo "== building pybullet from source if pip has no cached wheel (g++, ~17 CPU minutes the first time)"
 "${pip[@]}" install --quiet "$(grep -o '"pybullet==[^"]*"' pyproject.toml | tr -d '"')"
 
-echo "== installing pixelds (editable) with lerobot[dataset]==$LEROBOT_VERSION"
-"${pip[@]}" install --quiet -e '.[dev]' "lerobot[dataset]==$LEROBOT_VERSION"
+echo "== installing pixelds (editable) with lerobot[dataset,training]==$LEROBOT_VERSION (training: lerobot-train needs accelerate)"
+"${pip[@]}" install --quiet -e '.[dev]' "lerobot[dataset,training]==$LEROBOT_VERSION"
 # LeRobot's commands find the pixelds policy and env types through this plugin distribution.
 "${pip[@]}" install --quiet --no-deps -e ./plugins/lerobot_policy_pixelds
 "$VENV/bin/python" - <<'EOF'

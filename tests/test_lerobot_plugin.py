@@ -62,12 +62,17 @@ def test_env_view_plays_the_held_out_seed_and_packs_the_observation_exactly():
     assert info["seed"] == 1_000_000_000 and view.observation_space.contains(obs)
     direct, _ = pixelds.make("block_stacking", **ENV).reset(seed=1_000_000_000)
     step = UnpackEnvState(pixels=90, in_hand_size=24)
-    # preprocess_observation turns the vector into a float tensor; the step gives the pictures back.
-    out = step.observation({ENV_STATE: torch.from_numpy(obs["environment_state"])[None]})
+    # preprocess_observation turns the vector into a float tensor and the grey uint8 pictures into images
+    # of the policy's names; the step replaces those with the exact ones.
+    picture = torch.from_numpy(obs["pixels"]["depth"]).permute(2, 0, 1)[None].float() / 255
+    assert obs["pixels"]["in_hand"].shape == (24, 24, 3) and picture.shape == (1, 3, 90, 90)
+    out = step.observation({ENV_STATE: torch.from_numpy(obs["environment_state"])[None], DEPTH: picture})
     assert torch.equal(out[DEPTH][0, 0], torch.from_numpy(direct["depth"]))
     assert torch.equal(out[IN_HAND][0, 0], torch.from_numpy(direct["in_hand"]))
     assert out[STATE].tolist() == [[0.0]]
-    _, reward, terminated, _, info = view.step(np.array([0, 0, 0]))
+    # lerobot 0.7 wants a 1-D Box of actions; the policy's float indices step the env as the integers do.
+    assert view.action_space.shape == (3,) and view.action_space.contains(np.array([89, 89, 7], np.float32))
+    _, reward, terminated, _, info = view.step(np.array([0.0, 0.0, 0.0], np.float32))
     assert set(info) == {"is_success", "seed"} and not info["is_success"]
     assert PixeldsEnv(task="house_building_4").features["environment_state"].shape == (90 * 90 + 24 * 24 + 1,)
     with pytest.raises(ValueError, match="unknown pixelds task"):
@@ -91,8 +96,11 @@ def test_run_folder_is_a_lerobot_policy_whose_processors_give_the_runs_actions(r
     pre, post = make_pre_post_processors(cfg, pretrained_path=str(run))
     view, env = LeRobotView("block_stacking", **ENV), pixelds.make("block_stacking", **ENV)
     seeds = [1000, 1001, 1002]
-    packed = [view.reset(seed=s)[0]["environment_state"] for s in seeds]
-    batch = preprocess_observation({"environment_state": np.stack(packed)})
+    obs = [view.reset(seed=s)[0] for s in seeds]
+    batch = preprocess_observation({
+        "environment_state": np.stack([o["environment_state"] for o in obs]),
+        "pixels": {k: np.stack([o["pixels"][k] for o in obs]) for k in ("depth", "in_hand")},
+    })  # fmt: skip
     actions = post(policy.select_action(pre(batch)))
     states = [env.reset(seed=1_000_000_000 + i)[0] for i in range(3)]
     net = load_network(find_network(run)).eval()

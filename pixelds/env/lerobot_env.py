@@ -5,7 +5,11 @@
 :class:`LeRobotView` therefore packs the float32 heightmap, in-hand image and holding flag into
 ``environment_state`` (exact: no uint8 rounding), which the pixelds policy's preprocessor unpacks
 (:mod:`pixelds.policies.processor_pixelds`). It also reports ``is_success`` and the step limit the
-way LeRobot's rollout reads them.
+way LeRobot's rollout reads them. lerobot 0.7 asks more of an env: a 1-D Box action space, RGB
+``pixels`` named like the policy's image inputs (it checks the two sets match, and records its videos
+from them: grey pictures here, uint8 and lossy, which the exact unpacked images replace), and an env
+preprocessor (:meth:`PixeldsEnv.get_env_processors`) whose output features it checks against the
+policy's before the first episode.
 
 Seeds: ``lerobot-eval`` seeds episode ``i`` with ``--seed + i`` (1000 by default); the env plays the
 pixelds seed ``seed_offset`` above it, so the default run plays the held-out test seeds
@@ -25,11 +29,14 @@ from lerobot.envs.configs import EnvConfig
 
 from pixelds.env.config import EnvConfig as PixeldsEnvOptions
 from pixelds.env.seeds import EVAL_SEED_START
-from pixelds.policies.processor_pixelds import ENV_STATE, env_state_size, pack_env_state
+from pixelds.policies.processor_pixelds import ENV_STATE, UnpackEnvState, env_state_size, pack_env_state
 from pixelds.tasks.catalog import TASKS
 
 LEROBOT_DEFAULT_SEED = 1000  # lerobot-eval's --seed default
-GYM_NAMESPACE = "pixelds_lerobot"
+# lerobot 0.7 imports the module named before the gym id's slash to register it (gymnasium allows no dots
+# there): the plugin distribution, whose import registers these ids.
+GYM_NAMESPACE = "lerobot_policy_pixelds"
+PICTURE_TOP_M = 0.2  # heights shown white in the grey pictures (a four-level house stands about 0.15 m)
 
 
 class LeRobotView(gym.Wrapper):
@@ -48,9 +55,22 @@ class LeRobotView(gym.Wrapper):
         self.task_description = inner.task.description if hasattr(inner.task, "description") else task
         self._max_episode_steps = inner.max_steps
         n = env_state_size(cfg.pixels, cfg.in_hand_size)
+        # pixels: grey pictures of the two images under the policy's camera names, for lerobot 0.7's
+        # feature check and videos; the policy reads the exact values from environment_state.
+        p, s = cfg.pixels, cfg.in_hand_size
+        pictures = {
+            "depth": spaces.Box(0, 255, (p, p, 3), np.uint8),
+            "in_hand": spaces.Box(0, 255, (s, s, 3), np.uint8),
+        }
         self.observation_space = spaces.Dict(
-            {"environment_state": spaces.Box(-np.inf, np.inf, (n,), np.float32)}
+            {
+                "environment_state": spaces.Box(-np.inf, np.inf, (n,), np.float32),
+                "pixels": spaces.Dict(pictures),
+            }
         )
+        # lerobot 0.7 accepts only a 1-D Box action space: the (x, y, rotation) indices as floats.
+        high = np.array([cfg.pixels - 1, cfg.pixels - 1, cfg.num_rotations - 1], np.float32)
+        self.action_space = spaces.Box(np.zeros(3, np.float32), high, dtype=np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         seed = None if seed is None else int(seed) + self.seed_offset
@@ -58,12 +78,19 @@ class LeRobotView(gym.Wrapper):
         return self._view(obs), self._info(info)
 
     def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(np.asarray(action, dtype=np.int64))
+        action = np.asarray(action)
+        if action.dtype.kind == "f" and np.isfinite(action).all():
+            action = np.rint(action).astype(np.int64)
+        obs, reward, terminated, truncated, info = self.env.step(action)
         return self._view(obs), reward, terminated, truncated, self._info(info)
 
     @staticmethod
     def _view(obs: dict) -> dict:
-        return {"environment_state": pack_env_state(obs["depth"], obs["in_hand"], obs["holding"])}
+        state = pack_env_state(obs["depth"], obs["in_hand"], obs["holding"])
+        return {
+            "environment_state": state,
+            "pixels": {"depth": grey(obs["depth"]), "in_hand": grey(obs["in_hand"])},
+        }
 
     @staticmethod
     def _info(info: dict) -> dict:
@@ -71,8 +98,14 @@ class LeRobotView(gym.Wrapper):
         return {"is_success": bool(info["success"]), "seed": int(info["seed"])}
 
 
+def grey(heights: np.ndarray) -> np.ndarray:
+    """A heightmap as an HWC uint8 picture, 0 to PICTURE_TOP_M metres black to white."""
+    level = np.clip(heights * (255.0 / PICTURE_TOP_M), 0.0, 255.0).astype(np.uint8)
+    return np.repeat(level[:, :, None], 3, axis=2)
+
+
 def register_lerobot_envs() -> None:
-    """Gymnasium ids ``pixelds_lerobot/<task>`` for :class:`LeRobotView` (idempotent)."""
+    """Gymnasium ids ``lerobot_policy_pixelds/<task>`` for :class:`LeRobotView` (idempotent)."""
     for task in TASKS:
         env_id = f"{GYM_NAMESPACE}/{task}"
         if env_id not in gym.registry:
@@ -104,6 +137,15 @@ class PixeldsEnv(EnvConfig):
             ),
             "action": PolicyFeature(type=FeatureType.ACTION, shape=(3,)),
         }
+
+    def get_env_processors(self):
+        """lerobot 0.7 checks the policy's input features against the env's after this pipeline, and runs
+        it on every observation: unpack the state vector here (the policy's own step then passes)."""
+        from lerobot.processor import PolicyProcessorPipeline
+
+        opts = PixeldsEnvOptions.from_kwargs(**self._options())
+        unpack = UnpackEnvState(pixels=opts.pixels, in_hand_size=opts.in_hand_size)
+        return PolicyProcessorPipeline(steps=[unpack]), PolicyProcessorPipeline(steps=[])
 
     def _options(self) -> dict:
         return {} if self.num_cubes is None else {"num_cubes": self.num_cubes}

@@ -56,7 +56,7 @@ class PixeldsPolicy(PreTrainedPolicy):
                 raise ValueError(
                     f"pixelds policy: {key} holds heights up to {float(x.abs().max()):g}, more than "
                     f"{MAX_HEIGHT_M} m: millimetres? Open the dataset with depth_output_unit='m' "
-                    "(lerobot 0.6+)"
+                    "(lerobot 0.6+; lerobot-train: --dataset.depth_output_unit=m)"
                 )
             return x.squeeze(1).float()
 

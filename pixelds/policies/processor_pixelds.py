@@ -50,13 +50,14 @@ def env_state_size(pixels: int, in_hand_size: int) -> int:
 @dataclass
 class UnpackEnvState(ObservationProcessorStep):
     """``observation.environment_state`` (B, P*P + S*S + 1) -> the depth and in-hand images (B, 1, P, P)
-    and (B, 1, S, S) and the holding flag (B, 1). Batches that already have the images pass unchanged."""
+    and (B, 1, S, S) and the holding flag (B, 1), replacing the env's uint8 pictures of the same names.
+    Batches without the vector (a dataset's) pass unchanged."""
 
     pixels: int = 90
     in_hand_size: int = 24
 
     def observation(self, observation: dict) -> dict:
-        if ENV_STATE not in observation or DEPTH in observation:
+        if ENV_STATE not in observation:
             return observation
         state = observation.pop(ENV_STATE)
         p, s = self.pixels, self.in_hand_size

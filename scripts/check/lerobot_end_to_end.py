@@ -95,6 +95,23 @@ def compare(policy: str, task: str, episodes: int, work: Path, batch: int) -> di
             "pixelds_eval": px, "ci": [lo, hi]}  # fmt: skip
 
 
+def release_flags() -> list[str]:
+    """The lerobot-train flags whose names differ between the installed release and 0.4.4."""
+    from dataclasses import fields
+
+    from lerobot.configs.default import DatasetConfig
+    from lerobot.configs.train import TrainPipelineConfig
+
+    train = {f.name for f in fields(TrainPipelineConfig)}
+    flags = ["--env_eval_freq=0" if "env_eval_freq" in train else "--eval_freq=0"]
+    if "wandb" in train:  # 0.7 logs to trackio, off by default
+        flags.append("--wandb.enable=false")
+    if "depth_output_unit" in {f.name for f in fields(DatasetConfig)}:
+        # 0.6+ hands depth maps over in millimetres by default; the policy reads metres (and refuses mm).
+        flags.append("--dataset.depth_output_unit=m")
+    return flags
+
+
 def lerobot_train(
     dataset: Path, steps: int, batch_size: int, work: Path, task: str, episodes: int, batch: int
 ) -> dict:
@@ -105,7 +122,7 @@ def lerobot_train(
            f"--dataset.episodes=[{','.join(map(str, split))}]",
            f"--dataset.root={dataset.resolve()}", f"--steps={steps}", f"--batch_size={batch_size}",
            "--policy.push_to_hub=false", f"--save_freq={steps}", f"--log_freq={max(1, steps // 10)}",
-           "--eval_freq=0", "--num_workers=0", "--wandb.enable=false", f"--output_dir={out_dir}"]  # fmt: skip
+           "--num_workers=0", *release_flags(), f"--output_dir={out_dir}"]  # fmt: skip
     wall, _ = run(cmd, work)
     ckpt = out_dir / "checkpoints" / f"{steps:06d}" / "pretrained_model"
     print(
