@@ -57,9 +57,10 @@ def discovery(work: Path) -> dict:
 
 def lerobot_eval(policy: str, task: str, episodes: int, work: Path, batch: int) -> dict:
     out_dir = work / f"lerobot_eval_{task}"
+    # Synchronous envs: 0.7 defaults to one process per env of a batch; 50 pybullet workers overrun 24 GB.
     cmd = [str(BIN / "lerobot-eval"), f"--policy.path={policy}", "--env.type=pixelds", f"--env.task={task}",
            f"--eval.n_episodes={episodes}", f"--eval.batch_size={min(batch, episodes)}",
-           f"--output_dir={out_dir}"]  # fmt: skip
+           "--eval.use_async_envs=false", f"--output_dir={out_dir}"]  # fmt: skip
     wall, _ = run(cmd, work)
     info = json.loads((out_dir / "eval_info.json").read_text())
     successes = [bool(s) for s in info["per_task"][0]["metrics"]["successes"]]
