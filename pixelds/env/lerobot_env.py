@@ -130,7 +130,7 @@ class PixeldsEnv(EnvConfig):
     def __post_init__(self) -> None:
         if self.task not in TASKS:
             raise ValueError(f"env.task: unknown pixelds task {self.task!r}; valid: {', '.join(TASKS)}")
-        opts = PixeldsEnvOptions.from_kwargs(**self._options())
+        opts = self._resolved()
         self.features = {
             "environment_state": PolicyFeature(
                 type=FeatureType.ENV, shape=(env_state_size(opts.pixels, opts.in_hand_size),)
@@ -143,12 +143,15 @@ class PixeldsEnv(EnvConfig):
         it on every observation: unpack the state vector here (the policy's own step then passes)."""
         from lerobot.processor import PolicyProcessorPipeline
 
-        opts = PixeldsEnvOptions.from_kwargs(**self._options())
+        opts = self._resolved()
         unpack = UnpackEnvState(pixels=opts.pixels, in_hand_size=opts.in_hand_size)
         return PolicyProcessorPipeline(steps=[unpack]), PolicyProcessorPipeline(steps=[])
 
     def _options(self) -> dict:
         return {} if self.num_cubes is None else {"num_cubes": self.num_cubes}
+
+    def _resolved(self) -> PixeldsEnvOptions:
+        return PixeldsEnvOptions.from_kwargs(**self._options())
 
     @property
     def package_name(self) -> str:
