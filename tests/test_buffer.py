@@ -78,21 +78,6 @@ def test_permanent_expert_part_is_never_evicted_and_fraction_is_respected():
     assert 0.05 < b.is_expert.mean() < 0.5  # uniform: the expert share of the buffer
 
 
-def test_permanent_fraction_splits_batches_between_demonstrations_and_the_ring():
-    rng = np.random.default_rng(3)
-    buf = ReplayBuffer(capacity=60, space=SMALL, permanent=30, seed=0)
-    for _ in range(10):  # 30 demonstration transitions
-        buf.add_episode(**_episode(rng, t=3), permanent=True)
-    assert (buf.sample(200, permanent_fraction=0.5).index < 30).all()  # no online data yet: all from them
-    buf.add_episode(**_episode(rng, t=3))  # 3 online transitions, outnumbered 10 to 1
-    b = buf.sample(1000, permanent_fraction=0.5)
-    assert (b.index < 30).mean() == pytest.approx(0.5)
-    assert set(b.index[b.index >= 30]) == set(np.flatnonzero(buf._valid())[-3:])
-    assert (buf.sample(1000).index >= 30).mean() < 0.2  # uniform: the ring's share of the buffer
-    with pytest.raises(ValueError, match="not both"):
-        buf.sample(8, expert_fraction=0.5, permanent_fraction=0.5)
-
-
 def test_memory_per_transition_is_under_20_kb_at_90_pixels():
     buf = ReplayBuffer(capacity=1000)
     assert buf.bytes_per_transition() <= 20_000

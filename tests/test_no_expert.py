@@ -109,19 +109,3 @@ def test_self_imitation_needs_an_imitation_term(dataset):
 
     with pytest.raises(PixeldsError, match="online.self_imitation: algorithm dqn has no imitation term"):
         from_dict(TrainConfig, {**_cfg(dataset, self_imitation=True), "algo": {"name": "dqn"}})
-
-
-def test_demo_fraction_is_an_online_share_of_permanent_demonstrations(dataset):
-    from pixelds.errors import PixeldsError
-    from pixelds.learning.config import update_settings
-
-    cfg = from_dict(TrainConfig, _cfg(dataset, self_imitation=True, demo_fraction=0.5))
-    assert update_settings(cfg, "online").demo_fraction == 0.5
-    assert update_settings(cfg, "pretrain").demo_fraction is None
-    with pytest.raises(PixeldsError, match=r"online.demo_fraction: must be a share in \[0, 1\]"):
-        from_dict(TrainConfig, _cfg(dataset, demo_fraction=1.5))
-    kept = {**_cfg(dataset, demo_fraction=0.5), "datasets": [{"path": str(dataset), "permanent": False}]}
-    with pytest.raises(PixeldsError, match="needs a dataset with permanent: true"):
-        from_dict(TrainConfig, kept)
-    with pytest.raises(PixeldsError, match="algorithm adet already splits its batches"):
-        from_dict(TrainConfig, {**_cfg(dataset, demo_fraction=0.5), "algo": {"name": "adet"}})

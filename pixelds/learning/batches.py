@@ -44,5 +44,5 @@ def sample_batch(
 ) -> tuple[Batch, TensorBatch]:
     """A batch for one update: the sampled transitions (their buffer indices, for priorities) and the
     augmented tensors the loss sees."""
-    batch = buffer.sample(s.batch_size, expert_fraction=s.expert_fraction, permanent_fraction=s.demo_fraction)
+    batch = buffer.sample(s.batch_size, expert_fraction=s.expert_fraction)
     return batch, TensorBatch.from_numpy(augmenter.transform(batch, online), device)

@@ -196,33 +196,24 @@ class ReplayBuffer:
         ok[needs_next] = (nxt >= 0) & (self.uid[np.maximum(nxt, 0)] == self.next_uid[needs_next])
         return ok
 
-    def sample(
-        self, batch_size: int, expert_fraction: float | None = None, permanent_fraction: float | None = None
-    ) -> Batch:
-        """A minibatch; ``expert_fraction`` of it from expert transitions, or ``permanent_fraction`` of it
-        from the permanent region (the pre-filled demonstrations), when both kinds exist."""
-        if expert_fraction is not None and permanent_fraction is not None:
-            raise ValueError("sample: give expert_fraction or permanent_fraction, not both")
+    def sample(self, batch_size: int, expert_fraction: float | None = None) -> Batch:
+        """A minibatch; ``expert_fraction`` of it from expert transitions when both kinds exist."""
         valid = self._valid()
         pool = np.flatnonzero(valid)
         if pool.size == 0:
             raise ValueError("cannot sample from an empty buffer")
-        if expert_fraction is not None:
-            expert = valid & self.is_expert
-            idx = self._draw_split(expert, valid & ~self.is_expert, expert_fraction, batch_size)
-        elif permanent_fraction is not None:
-            region = np.arange(self.capacity) < self.permanent
-            idx = self._draw_split(valid & region, valid & ~region, permanent_fraction, batch_size)
-        else:
+        if expert_fraction is None:
             idx = self._draw(pool, batch_size)
+        else:
+            expert = np.flatnonzero(valid & self.is_expert)
+            other = np.flatnonzero(valid & ~self.is_expert)
+            k = int(round(expert_fraction * batch_size))
+            if expert.size == 0:
+                k = 0
+            elif other.size == 0:
+                k = batch_size
+            idx = np.concatenate([self._draw(expert, k), self._draw(other, batch_size - k)])
         return self._gather(idx, valid_count=pool.size)
-
-    def _draw_split(self, first: np.ndarray, rest: np.ndarray, fraction: float, k: int) -> np.ndarray:
-        """``fraction`` of ``k`` draws from the slots in mask ``first``, the others from ``rest``; all from
-        one of them when the other is empty."""
-        a, b = np.flatnonzero(first), np.flatnonzero(rest)
-        n = 0 if a.size == 0 else k if b.size == 0 else int(round(fraction * k))
-        return np.concatenate([self._draw(a, n), self._draw(b, k - n)])
 
     def _draw(self, pool: np.ndarray, k: int) -> np.ndarray:
         if k == 0:

@@ -118,10 +118,6 @@ class OnlineSection:
     # Successful online episodes become demonstrations (their own actions the labels) for the imitation
     # term: learning from the task's reward alone, which says only which episodes reached the goal.
     self_imitation: bool = False
-    # Share of each online batch drawn from the pre-filled demonstrations (datasets with permanent: true),
-    # the rest from online episodes (RLPD's symmetric sampling). None: uniform over the buffer, where a
-    # few new successes are outnumbered by the demonstrations and their stored SE(2) copies.
-    demo_fraction: float | None = None
 
 
 @dataclass(frozen=True)
@@ -208,18 +204,6 @@ class TrainConfig:
             raise ConfigError("online.lr_end: must be >= 0 (or null to hold algo.lr)")
         if self.online.exploration not in ("auto", "noise", "sample", "guided", "none"):
             raise ConfigError("online.exploration: must be auto, noise, sample, guided or none")
-        demo_fraction = self.online.demo_fraction
-        if demo_fraction is not None:
-            if not 0.0 <= demo_fraction <= 1.0:
-                raise ConfigError("online.demo_fraction: must be a share in [0, 1] (or null: uniform)")
-            if not any(ds.permanent for ds in self.datasets):
-                raise ConfigError("online.demo_fraction: needs a dataset with permanent: true to draw from")
-            own_split = ALGORITHMS[self.algo.name].expert_fraction
-            if self.algo.expert_fraction is not None or own_split is not None:
-                raise ConfigError(
-                    f"online.demo_fraction: algorithm {self.algo.name} already splits its batches by "
-                    "algo.expert_fraction; use one of the two"
-                )
         if self.online.self_imitation and ALGORITHMS[self.algo.name].imitation is None:
             raise ConfigError(
                 f"online.self_imitation: algorithm {self.algo.name} has no imitation term to learn "
@@ -268,7 +252,6 @@ class UpdateSettings:
     algo: str
     batch_size: int
     expert_fraction: float | None  # share of expert transitions per batch (None: sampled uniformly)
-    demo_fraction: float | None  # share of pre-filled demonstration transitions per batch (online only)
     temperature: float
     gamma: float
     ce_weight: float
@@ -290,7 +273,6 @@ def update_settings(cfg: TrainConfig, phase: str) -> UpdateSettings:
         algo=name,
         batch_size=a.batch_size or (32 if algo.dqn_family else 16),
         expert_fraction=a.expert_fraction if a.expert_fraction is not None else algo.expert_fraction,
-        demo_fraction=cfg.online.demo_fraction if phase == "online" else None,
         temperature=a.temperature if a.temperature is not None else algo.temperature,
         gamma=a.gamma,
         ce_weight=a.ce_weight,
