@@ -55,7 +55,8 @@ def main() -> None:
                 continue
             xs, ys = c
             mean = np.mean(ys, axis=0)
-            line = ax.plot(xs, mean, "o-", ms=3, label=f"{name} ({len(runs)} seeds)")[0]
+            seeds = f"{len(runs)} seed" + ("s" if len(runs) > 1 else "")
+            line = ax.plot(xs, mean, "o-", ms=3, label=f"{name} ({seeds})")[0]
             # A run without the expert stands at one x: say where it starts and where it ends.
             for i, text in ((0, "after pretraining"), (-1, "final")):
                 ax.annotate(text, (xs[i], mean[i]), xytext=(6, -3), textcoords="offset points", fontsize=7,
