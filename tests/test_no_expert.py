@@ -71,16 +71,12 @@ def test_sampled_exploration_follows_the_softmax_of_the_q_map():
 
 
 def test_no_expert_run_stores_only_its_successes_and_counts_no_online_queries(dataset, tmp_path):
-    cfg = from_dict(TrainConfig, _cfg(dataset, expert_access=False, self_imitation=True, retries=1,
+    cfg = from_dict(TrainConfig, _cfg(dataset, expert_access=False, self_imitation=True,
                                       exploration="sample", eps_start=0.5, eps_end=0.5))  # fmt: skip
     trainer = Trainer(cfg, tmp_path / "run", progress=False)
     result = trainer.train()
     rows = list(csv.DictReader((tmp_path / "run/metrics.csv").open()))
     online = [r for r in rows if r["phase"] == "online"]
-    for before, after in zip(online, online[1:]):  # a failed first try is played again, at retry_eps
-        if before["try"] == "0" and before["train_success"] == "0":
-            assert (after["seed"], after["try"], float(after["eps"])) == (before["seed"], "1", 0.5)
-    assert any(r["try"] == "1" for r in online)
     demo = result["prefill"]["transitions"]
     assert result["expert_queries"] == {"total": demo, "demonstration_states": demo, "online_states": 0}
     assert {int(r["expert_queries"]) for r in rows} == {demo}
@@ -113,79 +109,3 @@ def test_self_imitation_needs_an_imitation_term(dataset):
 
     with pytest.raises(PixeldsError, match="online.self_imitation: algorithm dqn has no imitation term"):
         from_dict(TrainConfig, {**_cfg(dataset, self_imitation=True), "algo": {"name": "dqn"}})
-
-
-class _ScenePool:
-    """One-step episodes: scene ``seed`` succeeds on try ``wins_on[seed]`` (1-based; never if absent)."""
-
-    def __init__(self, n: int, wins_on: dict[int, int]):
-        self.n, self.wins_on, self.tries, self.current = n, wins_on, {}, {}
-
-    def reset(self, indices, seeds):
-        for i, s in zip(indices, seeds, strict=True):
-            self.tries[s] = self.tries.get(s, 0) + 1
-            self.current[i] = s
-        return [({"seed": s}, {"expert_action": None}) for s in seeds]
-
-    def step(self, indices, actions):
-        out = []
-        for i in indices:
-            s = self.current[i]
-            won = self.tries[s] == self.wins_on.get(s, -1)
-            out.append(({"seed": s}, float(won), True, False, {"success": won}))
-        return out
-
-
-def _play(collector) -> list[tuple[int, int, bool]]:
-    played = []
-    while True:
-        stepped, finished = collector.step(
-            lambda obs, experts, tries: (np.zeros((len(obs), 3)), [False] * len(obs))
-        )
-        if not stepped:
-            return played
-        played += [(ep["seed"], ep["try"], ep["info"][-1]["success"]) for ep, _ in finished]
-
-
-def test_a_failed_scene_is_retried_before_new_ones_and_every_try_counts_as_an_episode():
-    from pixelds.learning.collector import OnlineCollector
-
-    pool = _ScenePool(1, wins_on={0: 1, 1: 2})  # scene 1 wins on its second try, scene 2 never
-    played = _play(OnlineCollector(pool, seed_start=0, first=0, total=7, expert_access=False, retries=2))
-    assert played == [(0, 0, True), (1, 0, False), (1, 1, True), (2, 0, False), (2, 1, False), (2, 2, False),
-                      (3, 0, False)]  # fmt: skip
-
-
-def test_a_resumed_collector_plays_the_scenes_the_checkpoint_left_queued():
-    from pixelds.learning.collector import OnlineCollector
-
-    def run(total, **kw):
-        collector = OnlineCollector(_ScenePool(2, {}), 10, first=kw.pop("first", 0), total=total,
-                                    expert_access=False, retries=1, **kw)  # fmt: skip
-        return collector, _play(collector)
-
-    _, whole = run(8)
-    first, head = run(3)  # stopped with an odd number done: one scene's retry still queued
-    scenes = json.loads(json.dumps(first.scenes()))  # as state.json keeps it
-    _, tail = run(8, first=3, scenes=scenes)
-    assert sorted(head + tail) == sorted(whole)
-    assert [s for s, t, _ in whole if t == 1] == [
-        s for s, t, _ in whole if t == 0
-    ]  # each failure retried once
-
-
-def test_exploration_share_can_differ_per_state():
-    from pixelds.learning.policy import select_actions
-
-    class Net:
-        def q_all(self, depth, in_hand, holding):
-            q = torch.zeros((len(depth), 2, 4, 4))
-            q[:, 0, 1, 1] = 1.0  # a mild favourite: sampling finds the other cells too
-            return q
-
-    obs = [{"depth": np.zeros((4, 4), np.float32), "in_hand": np.zeros((2, 2), np.float32), "holding": False}]
-    rng = np.random.default_rng(0)
-    picks = [select_actions(Net(), obs * 2, [None, None], "sample", np.array([0.0, 1.0]), 0.1, rng,
-                            torch.device("cpu"))[0] for _ in range(50)]  # fmt: skip
-    assert all(p[0].tolist() == [1, 1, 0] for p in picks)  # eps 0: always the arg-max
-    assert sum(p[1].tolist() != [1, 1, 0] for p in picks) > 25  # eps 1: drawn from the softmax

@@ -134,41 +134,22 @@ class EnvPool:
 class OnlineCollector:
     """Online episodes on an :class:`EnvPool`: seeded, stepped together, handed back when they end.
 
-    New scenes take seeds ``seed_start, seed_start + 1, ...``, so every training episode is reproducible.
-    With ``retries`` a failed scene is queued to be played again (up to that many more times) before new
-    ones; every try counts as an episode of ``total``. :meth:`scenes` is what a checkpoint keeps so that a
-    resumed run plays the same scenes: the new-scene count and the queue (episodes cut short included).
+    Episode ``k`` of a run uses seed ``seed_start + k``, so every training episode is reproducible and a
+    resumed run starts where its checkpoint stopped.
     """
 
-    def __init__(
-        self,
-        pool: EnvPool,
-        seed_start: int,
-        first: int,
-        total: int,
-        expert_access: bool,
-        retries: int = 0,
-        scenes: dict | None = None,
-    ):
+    def __init__(self, pool: EnvPool, seed_start: int, first: int, total: int, expert_access: bool):
         self.pool, self.seed_start, self.total = pool, seed_start, total
         self.started = first  # episodes started so far (the finished ones, on a resume)
-        self.expert_access, self.retries = expert_access, retries
-        self.fresh = scenes["fresh"] if scenes else first  # new scenes started
-        self.queue: list[tuple[int, int]] = [tuple(q) for q in scenes["queue"]] if scenes else []
+        self.expert_access = expert_access
         self.episodes: dict[int, dict] = {}
         self.idle = list(range(pool.n))
 
-    def scenes(self) -> dict:
-        """The scenes still to play before new ones: running episodes first (a resume restarts them)."""
-        running = [[ep["seed"], ep["try"]] for _, ep in sorted(self.episodes.items())]
-        return {"fresh": self.fresh, "queue": running + [list(q) for q in self.queue]}
-
     def step(self, act: Callable) -> tuple[int, list[tuple[dict, bool]]]:
         """Start episodes on idle envs, pick every running env's action with ``act(observations,
-        expert_actions, tries)`` (-> actions, whether each was the expert's; expert actions are None
-        without expert access; ``tries`` counts each episode's earlier tries of its scene) and step them
-        all. The number of envs stepped (0 once every episode is done) and the episodes that ended, each
-        with whether it terminated."""
+        expert_actions)`` (-> actions, whether each was the expert's; expert actions are None without
+        expert access) and step them all. The number of envs stepped (0 once every episode is done) and
+        the episodes that ended, each with whether it terminated."""
         self._start_idle()
         active = sorted(self.episodes)
         if not active:
@@ -177,7 +158,7 @@ class OnlineCollector:
         experts = [
             self.episodes[i]["info"][-1]["expert_action"] if self.expert_access else None for i in active
         ]
-        actions, took_expert = act(obs, experts, np.array([self.episodes[i]["try"] for i in active]))
+        actions, took_expert = act(obs, experts)
         finished = []
         for i, a, e, (o, r, term, trunc, info) in zip(
             active, actions, took_expert, self.pool.step(active, actions), strict=True
@@ -191,30 +172,17 @@ class OnlineCollector:
             if term or trunc:
                 finished.append((self.episodes.pop(i), bool(term)))
                 self.idle.append(i)
-                if not info["success"] and ep["try"] < self.retries:
-                    self.queue.append((ep["seed"], ep["try"] + 1))
         return len(active), finished
 
     def _start_idle(self) -> None:
         starting = [i for i in self.idle if self.started < self.total]
-        starting = starting[: self.total - self.started]
         if not starting:
             return
-        scenes = []
-        for _ in starting:
-            if self.queue:
-                scenes.append(self.queue.pop(0))
-            else:
-                scenes.append((self.seed_start + self.fresh, 0))
-                self.fresh += 1
+        seeds = [self.seed_start + self.started + k for k in range(len(starting))]
         self.started += len(starting)
-        seeds = [seed for seed, _ in scenes]
-        for i, (seed, tried), (obs, info) in zip(
-            starting, scenes, self.pool.reset(starting, seeds), strict=True
-        ):
+        for i, seed, (obs, info) in zip(starting, seeds, self.pool.reset(starting, seeds), strict=True):
             self.episodes[i] = {
                 "seed": seed,
-                "try": tried,
                 "obs": [obs],
                 "info": [info],
                 "actions": [],

@@ -118,11 +118,6 @@ class OnlineSection:
     # Successful online episodes become demonstrations (their own actions the labels) for the imitation
     # term: learning from the task's reward alone, which says only which episodes reached the goal.
     self_imitation: bool = False
-    # A failed episode's scene is played again up to this many times before new ones (each try an episode
-    # of the budget), a share retry_eps of its steps sampled: self-imitation learns only from the scenes it
-    # solves, so the ones it fails need more tries to become demonstrations.
-    retries: int = 0
-    retry_eps: float = 0.5
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ def select_actions(
     obs: list[dict],
     expert_actions: list[np.ndarray | None],
     mode: str,
-    eps: float | np.ndarray,
+    eps: float,
     noise_c: float,
     rng: np.random.Generator,
     device: torch.device,
@@ -42,10 +42,9 @@ def select_actions(
     exploration stays near objects, where Q is informative, rather than on empty table); ``"sample"``
     draws, with probability eps, from softmax(Q / temperature) over the whole map, the policy behaviour
     cloning trained (its other picks of a similar score, not uniform noise); ``"guided"`` takes the
-    expert's action with probability eps. ``eps`` is one value or one per state.
+    expert's action with probability eps.
     """
     n = len(obs)
-    eps = np.broadcast_to(np.asarray(eps, dtype=np.float64), (n,))
     take_expert = np.zeros(n, dtype=bool)
     if mode == "guided":
         take_expert = rng.random(n) < eps
@@ -57,15 +56,12 @@ def select_actions(
     if need_net.size:
         depth, in_hand, holding = states_to_tensors([obs[i] for i in need_net], device)
         q = net.q_all(depth, in_hand, holding).float()
-        net_eps = eps[need_net]
-        if mode == "noise" and net_eps.max() > 0 and noise_c > 0:
+        if mode == "noise" and eps > 0 and noise_c > 0:
             gen = torch.Generator(device=q.device).manual_seed(int(rng.integers(0, 2**63 - 1)))
-            scale = torch.as_tensor(noise_c * net_eps, dtype=q.dtype, device=q.device)
-            scale = scale.view(-1, *(1,) * (q.dim() - 1))
-            q = q + torch.randn(q.shape, generator=gen, device=q.device) * scale
+            q = q + torch.randn(q.shape, generator=gen, device=q.device) * (noise_c * eps)
         acts = argmax_actions(q)[0].cpu().numpy()
-        if mode == "sample" and net_eps.max() > 0:
-            drawn = rng.random(len(acts)) < net_eps
+        if mode == "sample" and eps > 0:
+            drawn = rng.random(len(acts)) < eps
             for k in np.flatnonzero(drawn):
                 acts[k] = _sample_action(q[k], temperature, rng)
         actions[need_net] = acts

@@ -71,7 +71,7 @@ def _with_defaults(cls: type, stored: dict) -> dict:
 
 
 METRIC_FIELDS = [
-    "phase", "episode", "env_steps", "updates", "seed", "try", "train_success", "return", "length", "eps",
+    "phase", "episode", "env_steps", "updates", "seed", "train_success", "return", "length", "eps",
     "loss", "loss_td", "loss_qstar", "loss_ce", "loss_sdqfd", "loss_stage", "q_mean",
     "eval_success", "eval_episodes", "valid_success", "expert_queries", "wall_s",
 ]  # fmt: skip
@@ -92,7 +92,6 @@ class TrainerState:
     best_episode: int | None = None  # online episode after which that network was scored
     best_updates: int | None = None  # and the gradient updates it had had
     online_queries: int = 0  # online states whose expert answer training used (collector.expert_queries)
-    scenes: dict | None = None  # the online collector's scenes to come (OnlineCollector.scenes)
 
 
 @dataclass

@@ -54,7 +54,6 @@ class Trainer:
         self.buf = None  # built in train(), once the datasets exist (they set its size)
         self.demo_queries = 0  # demonstration states pre-filled (each an expert query when recorded)
         self._losses = LossLog()
-        self.collector = None  # the online phase's OnlineCollector while it runs
         self._wall0 = -time.perf_counter()
 
     def train(self) -> dict:
@@ -139,9 +138,7 @@ class Trainer:
         if on.seed_start + on.episodes > EVAL_SEED_START:
             raise PixeldsError("online.seed_start: training episodes would use evaluation seeds")
         pool = EnvPool(cfg.task, cfg.env.overrides(), on.workers)
-        collector = OnlineCollector(pool, on.seed_start, s.episode, on.episodes, on.expert_access,
-                                    retries=on.retries, scenes=s.scenes)  # fmt: skip
-        self.collector = collector
+        collector = OnlineCollector(pool, on.seed_start, s.episode, on.episodes, on.expert_access)
         bar = tqdm(total=on.episodes, initial=s.episode, desc="online", unit="ep", disable=not self.progress)
         pending, successes = 0.0, []
         try:
@@ -164,13 +161,11 @@ class Trainer:
                     self._update(self.online_settings, online=True)
                     pending -= 1
         finally:
-            self.collector = None
             pool.close()
             bar.close()
 
-    def _act(self, obs: list[dict], experts: list, tries: np.ndarray, eps: float):
+    def _act(self, obs: list[dict], experts: list, eps: float):
         net, on = self.learner.net, self.cfg.online
-        eps = np.where(tries > 0, on.retry_eps, eps)
         net.eval()
         actions = select_actions(net, obs, experts, self.exploration, eps, on.noise_c, self.rng, self.device,
                                  temperature=self.online_settings.temperature)  # fmt: skip
@@ -193,8 +188,7 @@ class Trainer:
     def _log_episode(self, ep: dict, eps: float, success: bool) -> None:
         """The episode's metrics row (with a test evaluation every eval.every), then a checkpoint when due."""
         cfg, s = self.cfg, self.state
-        eps = self.cfg.online.retry_eps if ep["try"] else eps
-        row = {**self._row("online"), "seed": ep["seed"], "try": ep["try"], "train_success": int(success),
+        row = {**self._row("online"), "seed": ep["seed"], "train_success": int(success),
                "return": sum(ep["rewards"]), "length": len(ep["actions"]), "eps": eps, **self._losses.drain(),
                "wall_s": self._elapsed()}  # fmt: skip
         if cfg.eval.every > 0 and s.episode % cfg.eval.every == 0:
@@ -218,8 +212,6 @@ class Trainer:
 
     def _checkpoint(self) -> None:
         self.state.wall_s = self._elapsed()
-        if self.collector is not None:
-            self.state.scenes = self.collector.scenes()
         learner, cfg, rng = self.learner, self.cfg, self.rng.bit_generator.state
         self.run.write_checkpoint(Checkpoint(
             self.state, learner.net, learner.opt.state_dict(), torch.get_rng_state(), rng,
