@@ -109,3 +109,25 @@ def test_self_imitation_needs_an_imitation_term(dataset):
 
     with pytest.raises(PixeldsError, match="online.self_imitation: algorithm dqn has no imitation term"):
         from_dict(TrainConfig, {**_cfg(dataset, self_imitation=True), "algo": {"name": "dqn"}})
+
+
+def test_parallel_simulators_start_no_more_episodes_than_asked():
+    from pixelds.learning.collector import OnlineCollector
+
+    class OneStepPool:
+        n = 2
+
+        def reset(self, indices, seeds):
+            return [({}, {"expert_action": None}) for _ in seeds]
+
+        def step(self, indices, actions):
+            return [({}, 0.0, True, False, {"success": False}) for _ in indices]
+
+    collector = OnlineCollector(OneStepPool(), seed_start=0, first=0, total=3, expert_access=False)
+    seeds = []
+    while True:
+        stepped, finished = collector.step(lambda obs, experts: (np.zeros((len(obs), 3)), [False] * len(obs)))
+        if not stepped:
+            break
+        seeds += [ep["seed"] for ep, _ in finished]
+    assert seeds == [0, 1, 2]

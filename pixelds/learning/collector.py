@@ -175,7 +175,7 @@ class OnlineCollector:
         return len(active), finished
 
     def _start_idle(self) -> None:
-        starting = [i for i in self.idle if self.started < self.total]
+        starting = self.idle[: max(0, self.total - self.started)]  # never more than total episodes
         if not starting:
             return
         seeds = [self.seed_start + self.started + k for k in range(len(starting))]
