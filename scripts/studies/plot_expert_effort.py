@@ -6,6 +6,7 @@ table (mean over seeds; the final point's 95% Wilson interval over all its test 
 
   python scripts/studies/plot_expert_effort.py --imitation results/demos/house_building_4 \\
       --arm results/no_expert/house_building_4 --arm results/no_expert/house_building_4_dagger \\
+      --anchor "ASR + SDQfD, 100-200 demos + 10k steps (Wang et al. 2021)" 1000 2000 0.91 \\
       --out results/no_expert/house_building_4_expert_effort.png
 """
 
@@ -25,9 +26,22 @@ def main() -> None:
     ap.add_argument("--arm", type=Path, action="append", default=[], help="sweep folder of online arms")
     superseded = ["before_relayout", "demos_50_select", "demos_50_no_relayout"]
     ap.add_argument("--skip", nargs="*", default=superseded, help="imitation arm folders to leave out")
+    ap.add_argument(
+        "--anchor",
+        nargs=4,
+        action="append",
+        default=[],
+        metavar=("LABEL", "XMIN", "XMAX", "SUCCESS"),
+        help="a published result on the same axes: its expert queries (a range where a paper gives one)"
+        " and its success as a fraction",
+    )
     ap.add_argument("--title", default="")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
+    try:
+        anchors = [(label, float(lo), float(hi), float(y)) for label, lo, hi, y in args.anchor]
+    except ValueError:
+        ap.error("--anchor takes LABEL XMIN XMAX SUCCESS, the last three numbers")
 
     import matplotlib
 
@@ -62,6 +76,9 @@ def main() -> None:
                 ax.annotate(text, (xs[i], mean[i]), xytext=(6, -3), textcoords="offset points", fontsize=7,
                             color=line.get_color())  # fmt: skip
             rows.append((name, xs[-1], mean[-1], runs))
+    for label, lo, hi, y in anchors:
+        ax.plot([lo, hi], [y, y], "-", color="0.45", lw=2.5, alpha=0.7)
+        ax.plot([(lo * hi) ** 0.5], [y], "*", color="0.35", ms=9, label=label)
     ax.set_xscale("log")
     ax.set_xlabel("expert queries (states whose expert action or tau* training used)")
     ax.set_ylabel("held-out success")
