@@ -48,7 +48,7 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.4))
+    fig, ax = plt.subplots(figsize=(7.5, 5.4))
     rows = []
     if args.imitation:
         arms = [p for p in sorted(args.imitation.iterdir()) if p.is_dir() and p.name not in args.skip]
@@ -84,7 +84,7 @@ def main() -> None:
     ax.set_ylabel("held-out success")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
     if args.title:
         ax.set_title(args.title)
     fig.tight_layout()
