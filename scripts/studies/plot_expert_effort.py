@@ -99,6 +99,8 @@ def main() -> None:
         per = ", ".join(f"{p:.0f}%" for p in t["per_seed"])
         ci = f"{t['ci95'][0]:.1%}-{t['ci95'][1]:.1%}"
         print(f"| {name} | {t['finished']} | {x:.0f} | {t['success']:.1%} | {ci} | {per} |")
+    for label, lo, hi, y in anchors:
+        print(f"| {label} (published) | | {lo:.0f}-{hi:.0f} | {y:.1%} | | |")
     print(f"wrote {args.out}")
 
 
