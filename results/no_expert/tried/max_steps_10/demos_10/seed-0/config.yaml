@@ -1,4 +1,4 @@
-name: no_expert-house_building_4-demos_10
+name: no_expert-house_building_4-max_steps10-demos_10
 seed: 0
 device: cpu
 threads: 1
