@@ -61,22 +61,6 @@ def test_self_imitation_labels_a_success_with_its_own_actions_and_a_failure_with
     assert (lost.expert_action == -1).all() and not lost.is_expert.any()
 
 
-def test_self_imitation_can_keep_only_successes_as_short_as_a_plan():
-    short = to_episode(_episode(True), terminal=True, expert_access=False, self_imitate=True, max_steps=2)
-    assert short.expert_action[:-1].tolist() == [[3, 3, 1], [0, 1, 2]]
-    detour = to_episode(_episode(True), terminal=True, expert_access=False, self_imitate=True, max_steps=1)
-    assert (detour.expert_action == -1).all() and not detour.is_expert.any()
-
-
-def test_a_step_limit_on_self_imitation_needs_self_imitation(dataset):
-    from pixelds.errors import PixeldsError
-
-    with pytest.raises(PixeldsError, match="online.self_imitation_max_steps: must be >= 1"):
-        from_dict(TrainConfig, _cfg(dataset, self_imitation_max_steps=10))
-    with pytest.raises(PixeldsError, match="online.self_imitation_max_steps: must be >= 1"):
-        from_dict(TrainConfig, _cfg(dataset, self_imitation=True, self_imitation_max_steps=0))
-
-
 def test_sampled_exploration_follows_the_softmax_of_the_q_map():
     q = torch.full((2, 3, 4), -50.0)
     q[1, 2, 3], q[0, 0, 1] = 0.0, np.log(3.0)  # probabilities 1/4 and 3/4, the rest ~0

@@ -192,18 +192,14 @@ class OnlineCollector:
         self.idle = [i for i in self.idle if i not in starting]
 
 
-def to_episode(
-    ep: dict, terminal: bool, expert_access: bool, self_imitate: bool = False, max_steps: int | None = None
-) -> Episode:
+def to_episode(ep: dict, terminal: bool, expert_access: bool, self_imitate: bool = False) -> Episode:
     """A finished online episode as the buffer stores it; without expert access its labels and tau*
     are unknown (-1), so nothing downstream can learn from the expert. ``self_imitate`` labels a
-    successful episode (of at most ``max_steps`` steps, if given) with its own actions instead: they
-    reached the goal, so behaviour cloning may copy them as it copies a demonstration (success-filtered
-    behaviour cloning)."""
+    successful episode with its own actions instead: they reached the goal, so behaviour cloning may copy
+    them as it copies a demonstration (success-filtered behaviour cloning)."""
     infos = ep["info"]
     actions = np.stack(ep["actions"])
-    short_enough = max_steps is None or len(actions) <= max_steps
-    if self_imitate and infos[-1]["success"] and short_enough:
+    if self_imitate and infos[-1]["success"]:
         labels = np.concatenate([actions, np.full((1, 3), -1)])  # the goal state has no action
         is_expert = np.ones(len(actions), dtype=bool)
     else:
@@ -235,13 +231,7 @@ class EpisodeStore:
 
     def add(self, ep: dict, terminal: bool) -> int:
         """Store ``ep``; the expert queries it used."""
-        episode = to_episode(
-            ep,
-            terminal,
-            self.online.expert_access,
-            self_imitate=self.online.self_imitation,
-            max_steps=self.online.self_imitation_max_steps,
-        )
+        episode = to_episode(ep, terminal, self.online.expert_access, self_imitate=self.online.self_imitation)
         if learnable(episode, self.algo.value is not None):
             extra = self.augmenter.copies(episode) if self.copies else []
             for copy_or_original in (episode, *extra):

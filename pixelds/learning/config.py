@@ -118,10 +118,6 @@ class OnlineSection:
     # Successful online episodes become demonstrations (their own actions the labels) for the imitation
     # term: learning from the task's reward alone, which says only which episodes reached the goal.
     self_imitation: bool = False
-    # Imitate only successes of at most this many steps (the demonstrations' length keeps the shortest
-    # plans; None keeps all): a detour in a success, such as a cube put down off its place and picked up
-    # again, teaches the very move that fails. Fewer steps is the higher discounted return.
-    self_imitation_max_steps: int | None = None
 
 
 @dataclass(frozen=True)
@@ -212,12 +208,6 @@ class TrainConfig:
             raise ConfigError(
                 f"online.self_imitation: algorithm {self.algo.name} has no imitation term to learn "
                 "from successful episodes; pick bc, sdqfd, adet or adet_qstar"
-            )
-        max_steps = self.online.self_imitation_max_steps
-        if max_steps is not None and (not self.online.self_imitation or max_steps < 1):
-            raise ConfigError(
-                "online.self_imitation_max_steps: must be >= 1, with online.self_imitation: true (null: "
-                "imitate every success)"
             )
         if self.device not in ("cpu", "cuda", "auto") and not self.device.startswith("cuda:"):
             raise ConfigError(f"device: expected cpu, cuda, cuda:N or auto, got {self.device!r}")
