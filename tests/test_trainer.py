@@ -128,7 +128,7 @@ def test_online_copies_prioritized_replay_and_a_saved_buffer_that_a_resume_resto
         "algo.name": "dqn_qstar", "pretrain.updates": 2, "online.episodes": 2, "online.workers": 0,
         "online.updates_per_step": 0.3,
         "eval.final_episodes": 1, "checkpoint_every": 1, "augment.copies": 2, "augment.online": True,
-        "buffer.prioritized": True, "buffer.capacity": 2000, "save_buffer": True}))  # fmt: skip
+        "buffer.prioritized": True, "buffer.capacity": 2000}))  # fmt: skip
     first = Trainer(cfg, tmp_path / "run", progress=False)
     first.train()
     online = [n for phase, n in made if phase == "online"]
@@ -138,12 +138,26 @@ def test_online_copies_prioritized_replay_and_a_saved_buffer_that_a_resume_resto
     assert len(np.unique(pri)) > 2  # TD errors set the sampled transitions' priorities
 
     ckpt = first.run.latest_checkpoint()
-    assert (ckpt / "buffer.npz").is_file()
+    assert (ckpt / "buffer.npz").is_file()  # by default: a resume must not drop online transitions
     again = Trainer(cfg, tmp_path / "run", resume=True, progress=False)
     again.train()  # rebuilds the pre-fill from the datasets, then restores the saved buffer over it
     assert len(again.buf) == len(first.buf) > 0
     restored = again.buf.state_dict()
     assert all(np.array_equal(restored[k], saved[k]) for k in saved)
+
+
+def test_a_resume_without_a_saved_buffer_says_the_online_transitions_are_lost(dataset, tmp_path, capsys):
+    cfg = from_dict(TrainConfig, _cfg(dataset, **{
+        "algo.name": "dqn_qstar", "pretrain.updates": 2, "online.episodes": 2, "online.workers": 0,
+        "eval.final_episodes": 1, "checkpoint_every": 1, "save_buffer": False}))  # fmt: skip
+    first = Trainer(cfg, tmp_path / "run", progress=False)
+    first.train()
+    assert not (first.run.latest_checkpoint() / "buffer.npz").exists()
+    capsys.readouterr()
+    again = Trainer(cfg, tmp_path / "run", resume=True, progress=False)
+    again.train()
+    assert "resuming at online episode 2 without a saved buffer" in capsys.readouterr().err
+    assert len(again.buf) < len(first.buf)  # only the pre-fill came back
 
 
 def test_relayout_moves_objects_in_every_update_and_rejects_a_bad_probability(dataset, tmp_path, monkeypatch):

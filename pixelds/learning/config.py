@@ -161,7 +161,9 @@ class TrainConfig:
     online: OnlineSection = field(default_factory=OnlineSection)
     eval: EvalSection = field(default_factory=EvalSection)
     checkpoint_every: int = 100  # online episodes between checkpoints
-    save_buffer: bool = False  # the replay buffer's written slots in checkpoints too (a resume keeps them)
+    # The replay buffer's written slots in checkpoints too, so a resume keeps the online transitions (a
+    # no-expert or DAgger run learns from them); false: smaller checkpoints, a resume restarts the buffer.
+    save_buffer: bool = True
     seeds: list[int] = field(default_factory=list)  # for sweeps: repeat the run with these seeds
     variants: list[VariantSection] = field(default_factory=list)  # for sweeps: arms to compare
 

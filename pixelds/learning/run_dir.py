@@ -13,7 +13,7 @@
         best/                the best network on the selection seeds so far (eval.valid_episodes > 0)
         optim.pt             optimizer and RNG states
         state.json           counters (phase, episode, env steps, updates, selection) and RNG states
-        buffer.npz           replay buffer (only with save_buffer: true)
+        buffer.npz           replay buffer (unless save_buffer: false)
       checkpoints/damaged/   checkpoints a resume passed over because a file in them did not read
 
 A checkpoint is written to a temporary folder and renamed, and LATEST is replaced atomically, so a
@@ -52,7 +52,7 @@ if TYPE_CHECKING:
 # How a run is named or executes, or the sweep around it, not what it computes: a resume may change these
 # (fewer threads on a busy box; a variant renamed, or one added to the recipe since, its own overrides
 # already applied).
-EXECUTION_KEYS = ("name", "threads", "seeds", "variants")
+EXECUTION_KEYS = ("name", "threads", "seeds", "variants", "save_buffer")
 
 
 def _identity(config: dict) -> dict:
@@ -172,6 +172,7 @@ class RunDir:
             if not self.belongs_to(config):
                 raise PixeldsError(f"run folder {self.root} belongs to another config; choose another folder")
             self.relabel(config.name)
+            self._update_stored(save_buffer=config.save_buffer)  # what the checkpoints from here on hold
             return
         if self.root.exists() and any(q.name != ".lock" for q in self.root.iterdir()):
             raise PixeldsError(f"{self.root} is not empty and is not a pixelds run folder")
@@ -181,10 +182,14 @@ class RunDir:
     def relabel(self, name: str) -> bool:
         """Give the stored config the recipe's run name (a variant or recipe renamed since), so that
         plots label and group the run as its recipe does now. Returns whether it changed."""
+        return self._update_stored(name=name)
+
+    def _update_stored(self, **keys: Any) -> bool:
+        """Set execution keys of the stored config; whether any changed."""
         stored = yaml.safe_load(self.config_path.read_text())
-        if stored.get("name") == name:
+        if all(stored.get(k) == v for k, v in keys.items()):
             return False
-        stored["name"] = name
+        stored.update(keys)
         write_text_atomic(self.config_path, yaml.safe_dump(stored, sort_keys=False))
         return True
 
@@ -273,7 +278,7 @@ class RunDir:
             }
             (folder / "state.json").write_text(json.dumps(meta, indent=2))
             if ckpt.buffer is not None:
-                np.savez(folder / "buffer.npz", **ckpt.buffer)
+                np.savez_compressed(folder / "buffer.npz", **ckpt.buffer)  # flat depth maps: a fraction
 
         s = ckpt.state
         return self.save_checkpoint(f"ckpt-{s.updates:09d}-{s.episode:07d}", write)

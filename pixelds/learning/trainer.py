@@ -32,7 +32,7 @@ from pixelds.learning.learner import Learner, LossLog, configure_torch, resolve_
 from pixelds.learning.network_source import resolve_init
 from pixelds.learning.policy import resolve_exploration, select_actions
 from pixelds.learning.prefill import build_buffer
-from pixelds.learning.run_dir import Checkpoint, RunDir, TrainerState, find_network
+from pixelds.learning.run_dir import Checkpoint, RunDir, TrainerState, find_network, note
 from pixelds.learning.schedules import linear_schedule, online_lr, pretrain_lr
 from pixelds.policies.publish import save_lerobot_policy
 
@@ -234,6 +234,11 @@ class Trainer:
         self.augmenter.rng.bit_generator.state = ckpt.augment_rng
         if ckpt.buffer is not None:
             self.buf.load_state_dict(ckpt.buffer)
+        elif ckpt.state.episode > 0:
+            note(
+                f"{self.run.root}: resuming at online episode {ckpt.state.episode} without a saved "
+                "buffer (save_buffer: false when it was written): the online transitions before it are lost"
+            )
         self.run.truncate_metrics(self.state.updates, self.state.episode)
         return True
 
