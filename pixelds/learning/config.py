@@ -86,7 +86,7 @@ class PretrainSection:
     algo: str | None = None  # None: the main algorithm; e.g. "bc" for behaviour-cloning pretraining
     lr: float | None = None
     # Offline updates between checkpoints (0: only at the end). Thesis-scale pretraining is thousands of
-    # updates; a kill loses at most this many. Cheap: the pre-fill is rebuilt, not saved (unless save_buffer).
+    # updates; a kill loses at most this many. Cheap: the buffer compresses to about 250 bytes a stored state.
     checkpoint_every: int = 200
     # Learning rate ramped linearly from lr / warmup to lr over the first ``warmup`` updates: early Adam
     # steps at the full rate, on second-moment estimates from a few batches, can blow a fresh Q map up.
