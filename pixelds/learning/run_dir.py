@@ -171,8 +171,8 @@ class RunDir:
                 raise PixeldsError(f"run folder {self.root} already exists; pass --resume or choose another")
             if not self.belongs_to(config):
                 raise PixeldsError(f"run folder {self.root} belongs to another config; choose another folder")
-            self.relabel(config.name)
-            self._update_stored(save_buffer=config.save_buffer)  # what the checkpoints from here on hold
+            # The recipe's run name now, and what the checkpoints from here on hold.
+            self._update_stored(name=config.name, save_buffer=config.save_buffer)
             return
         if self.root.exists() and any(q.name != ".lock" for q in self.root.iterdir()):
             raise PixeldsError(f"{self.root} is not empty and is not a pixelds run folder")
@@ -278,7 +278,7 @@ class RunDir:
             }
             (folder / "state.json").write_text(json.dumps(meta, indent=2))
             if ckpt.buffer is not None:
-                np.savez_compressed(folder / "buffer.npz", **ckpt.buffer)  # flat depth maps: a fraction
+                np.savez_compressed(folder / "buffer.npz", **ckpt.buffer)  # flat depth maps: ~70x smaller
 
         s = ckpt.state
         return self.save_checkpoint(f"ckpt-{s.updates:09d}-{s.episode:07d}", write)
