@@ -3,6 +3,7 @@ configs refused with one clear line."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import shutil
@@ -154,10 +155,12 @@ def test_a_resume_without_a_saved_buffer_says_the_online_transitions_are_lost(da
     first.train()
     assert not (first.run.latest_checkpoint() / "buffer.npz").exists()
     capsys.readouterr()
-    again = Trainer(cfg, tmp_path / "run", resume=True, progress=False)
+    # Today's default on the same run: its checkpoints from here on hold the buffer.
+    again = Trainer(dataclasses.replace(cfg, save_buffer=True), tmp_path / "run", resume=True, progress=False)
     again.train()
     assert "resuming at online episode 2 without a saved buffer" in capsys.readouterr().err
     assert len(again.buf) < len(first.buf)  # only the pre-fill came back
+    assert yaml.safe_load((tmp_path / "run/config.yaml").read_text())["save_buffer"] is True
 
 
 def test_relayout_moves_objects_in_every_update_and_rejects_a_bad_probability(dataset, tmp_path, monkeypatch):
