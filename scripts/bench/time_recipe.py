@@ -46,6 +46,8 @@ def main() -> None:
                 *args.overrides,
                 f"pretrain.updates={updates}",
                 f"pretrain.checkpoint_every={max(updates, 1)}",
+                # a warm-up as long as the short run would leave no updates to anneal (a rate is a rate)
+                f"pretrain.warmup={min(full.pretrain.warmup, updates // 2)}",
                 f"online.episodes={episodes}",
                 "eval.every=0",
                 "eval.valid_episodes=0",
