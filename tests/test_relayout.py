@@ -15,7 +15,7 @@ from scipy import ndimage
 import pixelds
 from pixelds.expert.abstraction import BLOCK, PAIR_SPACING, PAIR_TOLERANCE
 from pixelds.learning.augment import MIN_HEIGHT
-from pixelds.learning.relayout import Move, relayout, relayout_batch
+from pixelds.learning.relayout import Move, holds_alone, relayout, relayout_batch
 from pixelds.sim.gripper import FINGER_HALF
 from pixelds.sim.primitives import GRIPPER_REACH
 
@@ -88,6 +88,74 @@ def test_moved_pick_states_keep_tau_the_pick_and_the_next_state_in_the_simulator
             taken.append(action)
             obs, info, done = after, info_after, term or trunc
     assert moved_states >= 4  # of 6 (house_building_1) or 15 pick states
+
+
+def test_moved_place_states_keep_tau_the_place_and_the_next_state_in_the_simulator():
+    """Place states whose in-hand image holds_alone: the moved scene, with the held object still in
+    the gripper, has the same tau*, and the stored place makes one step of progress onto the next
+    state the batch shows."""
+    rng = np.random.default_rng(0)
+    live, replay = pixelds.make("house_building_4"), pixelds.make("house_building_4")
+    moved_states = alone = 0
+    for seed in (0, 1, 2, 3):
+        obs, info = live.reset(seed=seed)
+        taken: list[np.ndarray] = []
+        done = False
+        while not done:
+            action = info["expert_action"]
+            after, _, term, trunc, info_after = live.step(action)
+            if obs["holding"] and holds_alone(obs["in_hand"][None])[0]:
+                alone += 1
+                depth, next_depth, moves = relayout(obs["depth"], after["depth"], [action], RES, R, rng)
+                if moves:
+                    moved_states += 1
+                    replay.reset(seed=seed)
+                    for a in taken:
+                        replay.step(a)
+                    _rebuild(replay, moves)
+                    assert _iou(replay._heightmap, depth) > 0.85
+                    assert replay.planner.tau(replay.abstract_state()) == info["tau_star"]
+                    seen, *_, replay_after = replay.step(action)
+                    assert replay_after["tau_star"] == info_after["tau_star"] == info["tau_star"] - 1
+                    assert _iou(seen["depth"], next_depth) > 0.85
+            taken.append(action)
+            obs, info, done = after, info_after, term or trunc
+    assert moved_states >= 4 and alone < 20  # of 20 place states, some show a neighbour
+
+
+def test_only_an_in_hand_image_of_the_held_object_alone_lets_a_place_move():
+    depth = np.zeros((90, 90), np.float32)
+    _cube(depth, 20, 20)
+    _cube(depth, 70, 70)
+    held = np.zeros((24, 24), np.float32)
+    held[8:17, 8:17] = 0.03
+    beside = held.copy()
+    beside[0:5, 20:24] = 0.03  # a neighbour's corner in the crop
+    assert list(holds_alone(np.stack([held, beside, np.zeros_like(held)]))) == [True, False, False]
+    from pixelds.learning.buffer import Batch
+
+    n = 3
+    batch = Batch(
+        depth=np.repeat(depth[None], n, axis=0),
+        in_hand=np.stack([held, beside, held]),
+        holding=np.array([True, True, False]),
+        action=np.tile([45, 45, 0], (n, 1)),
+        expert_action=np.tile([45, 45, 0], (n, 1)),
+        reward=np.zeros(n, np.float32),
+        done=np.zeros(n, bool),
+        tau=np.full(n, 3),
+        tau_next=np.full(n, 2),
+        next_depth=np.repeat(depth[None], n, axis=0),
+        next_in_hand=np.zeros((n, 24, 24), np.float32),
+        next_holding=np.zeros(n, bool),
+        is_expert=np.ones(n, bool),
+        weight=np.ones(n, np.float32),
+        index=np.arange(n),
+    )
+    _, picks_only = relayout_batch(batch, RES, R, np.random.default_rng(0), prob=1.0)
+    assert list(picks_only > 0) == [False, False, True]
+    _, with_places = relayout_batch(batch, RES, R, np.random.default_rng(0), prob=1.0, places=True)
+    assert list(with_places > 0) == [True, False, True]
 
 
 def _cube(depth: np.ndarray, row: int, col: int, height: float = 0.03) -> None:

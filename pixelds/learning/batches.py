@@ -29,11 +29,13 @@ class Augmenter:
         )
 
     def transform(self, batch: Batch, online: bool) -> Batch:
-        """``batch`` with pick transitions re-laid out and every transition moved, where asked."""
+        """``batch`` with pick (and place) transitions re-laid out and every transition moved, where asked."""
         aug = self.cfg
         if aug.relayout > 0:
             res = self.env.workspace_size / self.env.pixels
-            batch, _ = relayout_batch(batch, res, self.env.num_rotations, self.rng, aug.relayout)
+            batch, _ = relayout_batch(
+                batch, res, self.env.num_rotations, self.rng, aug.relayout, places=aug.relayout_places
+            )
         if aug.per_batch or (online and aug.per_batch_online):
             batch, _ = augment_batch(batch, self.env.action_space, self.rng, aug.max_shift)
         return batch

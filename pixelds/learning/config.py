@@ -72,6 +72,8 @@ class AugmentSection:
     # actions) moved elsewhere on the table, before any transform (pixelds/learning/relayout.py): new
     # layouts with the same tau*, where the expert's pick still makes progress. 0: off.
     relayout: float = 0.0
+    # Also place transitions whose in-hand image shows the held object alone, with the same probability.
+    relayout_places: bool = False
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,10 @@ inside the in-hand crop the pick takes). A free object is rotated by ``k * pi / 
 and moved to a random spot where the same rules hold, in the state and the next state alike: the
 transition does not touch it, so it is the same pixels in both.
 
-Only pick transitions are re-laid out (:func:`relayout_batch`): a held state's in-hand image was
-cropped at an earlier pick whose place the transition does not record, so a neighbour it shows cannot
-be told from a free object.
+Pick transitions are re-laid out (:func:`relayout_batch`), and on request place transitions whose
+in-hand image shows the held object alone: that image was cropped at an earlier pick whose place the
+transition does not record, so a neighbour it shows cannot be told from a free object, while one with
+no neighbour fits any layout with room around some empty spot for the pick it came from.
 """
 
 from __future__ import annotations
@@ -235,16 +236,31 @@ def relayout(
     return depth, next_depth, moves
 
 
+def holds_alone(in_hand: np.ndarray) -> np.ndarray:
+    """Per (S, S) in-hand image of an (N, S, S) stack, whether it shows one part: the held object with
+    no neighbour beside it."""
+    return np.array([ndimage.label(im > MIN_HEIGHT, structure=_EIGHT)[1] == 1 for im in in_hand], dtype=bool)
+
+
 def relayout_batch(
-    batch: Batch, res: float, num_rotations: int, rng: np.random.Generator, prob: float
+    batch: Batch,
+    res: float,
+    num_rotations: int,
+    rng: np.random.Generator,
+    prob: float,
+    places: bool = False,
 ) -> tuple[Batch, np.ndarray]:
-    """``batch`` with each pick transition re-laid out with probability ``prob`` (state and next state
-    together; a terminal transition's next state, never used, is left as it is). Returns the batch and
-    how many objects moved per transition."""
+    """``batch`` with each pick transition (and with ``places`` each place transition whose in-hand
+    image :func:`holds_alone`) re-laid out with probability ``prob`` (state and next state together; a
+    terminal transition's next state, never used, is left as it is). Returns the batch and how many
+    objects moved per transition."""
     depth, next_depth = batch.depth.copy(), batch.next_depth.copy()
     moved = np.zeros(len(depth), dtype=np.int64)
     gap = action_gap(batch.in_hand.shape[-1], res)
-    for i in np.nonzero((rng.random(len(depth)) < prob) & ~batch.holding)[0]:
+    eligible = ~batch.holding
+    if places:
+        eligible = eligible | (batch.holding & holds_alone(batch.in_hand))
+    for i in np.nonzero((rng.random(len(depth)) < prob) & eligible)[0]:
         nxt = None if batch.done[i] else next_depth[i]
         acts = [batch.action[i], batch.expert_action[i]]
         d, n, moves = relayout(depth[i], nxt, acts, res, num_rotations, rng, gap)
