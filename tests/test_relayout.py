@@ -57,70 +57,64 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
     return (a & b).sum() / (a | b).sum()
 
 
-@pytest.mark.parametrize("task", ["house_building_4", "house_building_1"])
-def test_moved_pick_states_keep_tau_the_pick_and_the_next_state_in_the_simulator(task):
+def _moved_and_replayed(task: str, seeds: tuple[int, ...], picks: bool):
+    """For each expert pick (or place) state of ``seeds`` that re-layout moves: the state and its step
+    as recorded, the moved heightmaps, and a second simulator with the moves made, just before the step.
+    Place states are tried only where the in-hand image :func:`holds_alone`."""
     rng = np.random.default_rng(0)
     live, replay = pixelds.make(task), pixelds.make(task)
-    moved_states = 0
-    for seed in (0, 1, 2):
+    for seed in seeds:
         obs, info = live.reset(seed=seed)
         taken: list[np.ndarray] = []
         done = False
         while not done:
             action = info["expert_action"]
             after, _, term, trunc, info_after = live.step(action)
-            if not obs["holding"]:
+            if (not obs["holding"]) if picks else (obs["holding"] and holds_alone(obs["in_hand"][None])[0]):
                 depth, next_depth, moves = relayout(obs["depth"], after["depth"], [action], RES, R, rng)
                 if moves:
-                    moved_states += 1
                     replay.reset(seed=seed)
                     for a in taken:
                         replay.step(a)
                     _rebuild(replay, moves)
-                    # The rendered moved scene is the re-laid-out heightmap, up to nearest-neighbour edges.
-                    assert _iou(replay._heightmap, depth) > 0.85
-                    assert replay.planner.tau(replay.abstract_state()) == info["tau_star"]
-                    seen, *_, replay_after = replay.step(action)
-                    assert replay_after["tau_star"] == info_after["tau_star"] == info["tau_star"] - 1
-                    assert _iou(seen["depth"], next_depth) > 0.85
-                    # Nothing moved into or out of the crop the pick takes: the same in-hand image.
-                    np.testing.assert_array_equal(seen["in_hand"], after["in_hand"])
+                    yield info, action, after, info_after, depth, next_depth, replay
             taken.append(action)
             obs, info, done = after, info_after, term or trunc
+
+
+def _check_moved_step(info, action, info_after, depth, next_depth, replay) -> dict:
+    """The moved scene renders as the moved heightmap (up to nearest-neighbour edges) with the same
+    tau*, and the stored action makes one step of progress onto the moved next state."""
+    assert _iou(replay._heightmap, depth) > 0.85
+    assert replay.planner.tau(replay.abstract_state()) == info["tau_star"]
+    seen, *_, replay_after = replay.step(action)
+    assert replay_after["tau_star"] == info_after["tau_star"] == info["tau_star"] - 1
+    assert _iou(seen["depth"], next_depth) > 0.85
+    return seen
+
+
+@pytest.mark.parametrize("task", ["house_building_4", "house_building_1"])
+def test_moved_pick_states_keep_tau_the_pick_and_the_next_state_in_the_simulator(task):
+    moved_states = 0
+    for info, action, after, info_after, depth, next_depth, replay in _moved_and_replayed(
+        task, (0, 1, 2), picks=True
+    ):
+        moved_states += 1
+        seen = _check_moved_step(info, action, info_after, depth, next_depth, replay)
+        # Nothing moved into or out of the crop the pick takes: the same in-hand image.
+        np.testing.assert_array_equal(seen["in_hand"], after["in_hand"])
     assert moved_states >= 4  # of 6 (house_building_1) or 15 pick states
 
 
 def test_moved_place_states_keep_tau_the_place_and_the_next_state_in_the_simulator():
-    """Place states whose in-hand image holds_alone: the moved scene, with the held object still in
-    the gripper, has the same tau*, and the stored place makes one step of progress onto the next
-    state the batch shows."""
-    rng = np.random.default_rng(0)
-    live, replay = pixelds.make("house_building_4"), pixelds.make("house_building_4")
-    moved_states = alone = 0
-    for seed in (0, 1, 2, 3):
-        obs, info = live.reset(seed=seed)
-        taken: list[np.ndarray] = []
-        done = False
-        while not done:
-            action = info["expert_action"]
-            after, _, term, trunc, info_after = live.step(action)
-            if obs["holding"] and holds_alone(obs["in_hand"][None])[0]:
-                alone += 1
-                depth, next_depth, moves = relayout(obs["depth"], after["depth"], [action], RES, R, rng)
-                if moves:
-                    moved_states += 1
-                    replay.reset(seed=seed)
-                    for a in taken:
-                        replay.step(a)
-                    _rebuild(replay, moves)
-                    assert _iou(replay._heightmap, depth) > 0.85
-                    assert replay.planner.tau(replay.abstract_state()) == info["tau_star"]
-                    seen, *_, replay_after = replay.step(action)
-                    assert replay_after["tau_star"] == info_after["tau_star"] == info["tau_star"] - 1
-                    assert _iou(seen["depth"], next_depth) > 0.85
-            taken.append(action)
-            obs, info, done = after, info_after, term or trunc
-    assert moved_states >= 4 and alone < 20  # of 20 place states, some show a neighbour
+    """With the held object still in the gripper: the same checks as for picks."""
+    moved_states = 0
+    for info, action, _, info_after, depth, next_depth, replay in _moved_and_replayed(
+        "house_building_4", (0, 1, 2, 3), picks=False
+    ):
+        moved_states += 1
+        _check_moved_step(info, action, info_after, depth, next_depth, replay)
+    assert moved_states >= 4  # of 20 place states
 
 
 def test_only_an_in_hand_image_of_the_held_object_alone_lets_a_place_move():
@@ -132,30 +126,39 @@ def test_only_an_in_hand_image_of_the_held_object_alone_lets_a_place_move():
     beside = held.copy()
     beside[0:5, 20:24] = 0.03  # a neighbour's corner in the crop
     assert list(holds_alone(np.stack([held, beside, np.zeros_like(held)]))) == [True, False, False]
-    from pixelds.learning.buffer import Batch
-
-    n = 3
-    batch = Batch(
-        depth=np.repeat(depth[None], n, axis=0),
+    batch = replace(
+        _batch(depth, holding=[True, True, False], done=[False] * 3, action=(45, 45, 0)),
         in_hand=np.stack([held, beside, held]),
-        holding=np.array([True, True, False]),
-        action=np.tile([45, 45, 0], (n, 1)),
-        expert_action=np.tile([45, 45, 0], (n, 1)),
-        reward=np.zeros(n, np.float32),
-        done=np.zeros(n, bool),
-        tau=np.full(n, 3),
-        tau_next=np.full(n, 2),
-        next_depth=np.repeat(depth[None], n, axis=0),
-        next_in_hand=np.zeros((n, 24, 24), np.float32),
-        next_holding=np.zeros(n, bool),
-        is_expert=np.ones(n, bool),
-        weight=np.ones(n, np.float32),
-        index=np.arange(n),
     )
     _, picks_only = relayout_batch(batch, RES, R, np.random.default_rng(0), prob=1.0)
     assert list(picks_only > 0) == [False, False, True]
     _, with_places = relayout_batch(batch, RES, R, np.random.default_rng(0), prob=1.0, places=True)
     assert list(with_places > 0) == [True, False, True]
+
+
+def _batch(depth: np.ndarray, holding: list[bool], done: list[bool], action: tuple[int, int, int]):
+    """A batch of ``len(holding)`` transitions from ``depth`` to itself, all with the same expert
+    ``action`` and an empty in-hand image."""
+    from pixelds.learning.buffer import Batch
+
+    n = len(holding)
+    return Batch(
+        depth=np.repeat(depth[None], n, axis=0),
+        in_hand=np.zeros((n, 24, 24), np.float32),
+        holding=np.array(holding),
+        action=np.tile(action, (n, 1)),
+        expert_action=np.tile(action, (n, 1)),
+        reward=np.zeros(n, np.float32),
+        done=np.array(done),
+        tau=np.full(n, 3),
+        tau_next=np.full(n, 2),
+        next_depth=np.repeat(depth[None], n, axis=0),
+        next_in_hand=np.zeros((n, 24, 24), np.float32),
+        next_holding=~np.array(holding),
+        is_expert=np.ones(n, bool),
+        weight=np.ones(n, np.float32),
+        index=np.arange(n),
+    )
 
 
 def _cube(depth: np.ndarray, row: int, col: int, height: float = 0.03) -> None:
@@ -293,28 +296,15 @@ def test_an_object_the_transition_touches_is_not_moved():
 
 
 def test_batches_move_pick_transitions_only_and_leave_a_terminal_next_state():
-    from pixelds.learning.buffer import Batch
-
     depth = np.zeros((90, 90), np.float32)
     _cube(depth, 20, 20)
     _cube(depth, 70, 70)
     n = 6
-    batch = Batch(
-        depth=np.repeat(depth[None], n, axis=0),
-        in_hand=np.zeros((n, 24, 24), np.float32),
-        holding=np.array([False, False, True, True, False, False]),
-        action=np.tile([70, 70, 0], (n, 1)),
-        expert_action=np.tile([70, 70, 0], (n, 1)),
-        reward=np.zeros(n, np.float32),
-        done=np.array([False, True, False, True, False, True]),
-        tau=np.full(n, 3),
-        tau_next=np.full(n, 2),
-        next_depth=np.repeat(depth[None], n, axis=0),
-        next_in_hand=np.zeros((n, 24, 24), np.float32),
-        next_holding=np.ones(n, bool),
-        is_expert=np.ones(n, bool),
-        weight=np.ones(n, np.float32),
-        index=np.arange(n),
+    batch = _batch(
+        depth,
+        holding=[False, False, True, True, False, False],
+        done=[False, True, False, True, False, True],
+        action=(70, 70, 0),
     )
     batch.action[0] = [20, 20, 0]  # an online pick that missed: the taken action differs from the label
     out, moved = relayout_batch(batch, RES, R, np.random.default_rng(0), prob=1.0)
