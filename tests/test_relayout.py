@@ -70,7 +70,8 @@ def _moved_and_replayed(task: str, seeds: tuple[int, ...], picks: bool):
         while not done:
             action = info["expert_action"]
             after, _, term, trunc, info_after = live.step(action)
-            if (not obs["holding"]) if picks else (obs["holding"] and holds_alone(obs["in_hand"][None])[0]):
+            tried = not obs["holding"] if picks else obs["holding"] and holds_alone(obs["in_hand"][None])[0]
+            if tried:
                 depth, next_depth, moves = relayout(obs["depth"], after["depth"], [action], RES, R, rng)
                 if moves:
                     replay.reset(seed=seed)

@@ -258,8 +258,8 @@ def relayout_batch(
     moved = np.zeros(len(depth), dtype=np.int64)
     gap = action_gap(batch.in_hand.shape[-1], res)
     eligible = ~batch.holding
-    if places:
-        eligible = eligible | (batch.holding & holds_alone(batch.in_hand))
+    if places and batch.holding.any():
+        eligible[batch.holding] = holds_alone(batch.in_hand[batch.holding])
     for i in np.nonzero((rng.random(len(depth)) < prob) & eligible)[0]:
         nxt = None if batch.done[i] else next_depth[i]
         acts = [batch.action[i], batch.expert_action[i]]
