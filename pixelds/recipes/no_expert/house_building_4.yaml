@@ -1,5 +1,6 @@
 # Learning from the demonstrations alone on house_building_4: the behaviour-cloning pretraining of
-# recipes/demos/house_building_4.yaml (equi_unet with the stage head, 49 SE(2) copies, re-layout, 4000 updates),
+# recipes/demos/house_building_4.yaml (equi_unet with the stage head, 49 SE(2) copies, re-layout, 4000 updates)
+# with place transitions re-laid out too (relayout_places: from 10 demonstrations 79% -> 94%, results/no_expert),
 # then online episodes with no expert: the network acts (sampling from its own softmax on a share of steps) and
 # every episode that reaches the goal joins the demonstrations, labelled with its own actions (self-imitation,
 # the reward's only signal); failed ones are dropped. Held-out success after pretraining and every 100 episodes.
@@ -15,7 +16,7 @@ datasets:
   - path: outputs/datasets/finetune_house_building_4
     generate: {episodes: 50, workers: 2}
     permanent: true
-augment: {copies: 49, per_batch: true, relayout: 0.5}
+augment: {copies: 49, per_batch: true, relayout: 0.5, relayout_places: true}
 pretrain: {updates: 4000, lr: 1.0e-3, warmup: 500, lr_end: 1.0e-5}
 online:
   episodes: 1000

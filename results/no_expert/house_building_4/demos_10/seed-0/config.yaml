@@ -52,6 +52,7 @@ augment:
   per_batch: true
   per_batch_online: false
   relayout: 0.5
+  relayout_places: true
 pretrain:
   updates: 4000
   algo: null
@@ -81,7 +82,7 @@ eval:
   valid_episodes: 0
   valid_seed_start: 1500000000
 checkpoint_every: 100
-save_buffer: false
+save_buffer: true
 seeds:
 - 0
 - 1

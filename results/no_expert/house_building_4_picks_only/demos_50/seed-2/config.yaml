@@ -1,4 +1,4 @@
-name: no_expert-house_building_4-relayout_places-demos_10
+name: no_expert-house_building_4-picks_only-demos_50
 seed: 2
 device: cpu
 threads: 1
@@ -39,7 +39,7 @@ datasets:
     seed_start: 0
     workers: 2
     keep_failures: false
-  max_episodes: 10
+  max_episodes: null
   split: train
   permanent: true
 buffer:
@@ -52,7 +52,6 @@ augment:
   per_batch: true
   per_batch_online: false
   relayout: 0.5
-  relayout_places: true
 pretrain:
   updates: 4000
   algo: null
@@ -82,7 +81,7 @@ eval:
   valid_episodes: 0
   valid_seed_start: 1500000000
 checkpoint_every: 100
-save_buffer: true
+save_buffer: false
 seeds:
 - 0
 - 1

@@ -1,5 +1,5 @@
-name: no_expert-house_building_4-demos_50
-seed: 0
+name: no_expert-house_building_4-picks_only-demos_05
+seed: 2
 device: cpu
 threads: 1
 task: house_building_4
@@ -39,7 +39,7 @@ datasets:
     seed_start: 0
     workers: 2
     keep_failures: false
-  max_episodes: null
+  max_episodes: 5
   split: train
   permanent: true
 buffer:
@@ -70,7 +70,7 @@ online:
   eps_end: 0.1
   eps_episodes: 1000
   noise_c: 0.1
-  seed_start: 500000000
+  seed_start: 502000000
   lr_end: 1.0e-05
   self_imitation: true
 eval:
@@ -81,7 +81,7 @@ eval:
   valid_episodes: 0
   valid_seed_start: 1500000000
 checkpoint_every: 100
-save_buffer: false
+save_buffer: true
 seeds:
 - 0
 - 1
