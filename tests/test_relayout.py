@@ -57,10 +57,12 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
     return (a & b).sum() / (a | b).sum()
 
 
-def _moved_and_replayed(task: str, seeds: tuple[int, ...], picks: bool):
+def _moved_and_replayed(task: str, seeds: tuple[int, ...], picks: bool, seen: dict | None = None):
     """For each expert pick (or place) state of ``seeds`` that re-layout moves: the state and its step
     as recorded, the moved heightmaps, and a second simulator with the moves made, just before the step.
-    Place states are tried only where the in-hand image :func:`holds_alone`."""
+    Place states are tried only where the in-hand image :func:`holds_alone`; ``seen`` counts the
+    states of the kind asked (``states``) and those tried (``tried``)."""
+    seen = {} if seen is None else seen
     rng = np.random.default_rng(0)
     live, replay = pixelds.make(task), pixelds.make(task)
     for seed in seeds:
@@ -70,7 +72,10 @@ def _moved_and_replayed(task: str, seeds: tuple[int, ...], picks: bool):
         while not done:
             action = info["expert_action"]
             after, _, term, trunc, info_after = live.step(action)
-            tried = not obs["holding"] if picks else obs["holding"] and holds_alone(obs["in_hand"][None])[0]
+            kind = not obs["holding"] if picks else obs["holding"]
+            tried = kind and (picks or holds_alone(obs["in_hand"][None])[0])
+            seen["states"] = seen.get("states", 0) + kind
+            seen["tried"] = seen.get("tried", 0) + tried
             if tried:
                 depth, next_depth, moves = relayout(obs["depth"], after["depth"], [action], RES, R, rng)
                 if moves:
@@ -109,13 +114,14 @@ def test_moved_pick_states_keep_tau_the_pick_and_the_next_state_in_the_simulator
 
 def test_moved_place_states_keep_tau_the_place_and_the_next_state_in_the_simulator():
     """With the held object still in the gripper: the same checks as for picks."""
-    moved_states = 0
+    moved_states, seen = 0, {}
     for info, action, _, info_after, depth, next_depth, replay in _moved_and_replayed(
-        "house_building_4", (0, 1, 2, 3), picks=False
+        "house_building_4", (0, 1, 2, 3), picks=False, seen=seen
     ):
         moved_states += 1
         _check_moved_step(info, action, info_after, depth, next_depth, replay)
-    assert moved_states >= 4  # of 20 place states
+    assert seen["states"] == 20 and moved_states >= 4
+    assert seen["tried"] < seen["states"]  # some place crops show a neighbour: those stay put
 
 
 def test_only_an_in_hand_image_of_the_held_object_alone_lets_a_place_move():
