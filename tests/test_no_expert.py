@@ -13,6 +13,7 @@ import torch
 
 from pixelds.learning.collector import to_episode
 from pixelds.learning.config import TrainConfig
+from pixelds.learning.networks import build_network
 from pixelds.learning.plotting import curve, load_run
 from pixelds.learning.policy import _sample_action
 from pixelds.learning.trainer import Trainer
@@ -152,3 +153,97 @@ def test_expert_effort_picture_takes_a_literature_anchor_and_rejects_a_bad_one(t
     bad = subprocess.run([*script, *arm, "--anchor", "ASR", "many", "2000", "0.91", "--out", str(out)],
                          capture_output=True, text=True)  # fmt: skip
     assert bad.returncode == 2 and "--anchor takes LABEL XMIN XMAX SUCCESS" in bad.stderr
+
+
+def test_the_moving_average_steps_towards_the_trained_weights_and_acts_with_them():
+    """online.ema: after an update the average is decay * itself + (1 - decay) * the trained weights, and
+    its no-grad forward (with cached expanded filters) computes with the new average, not a stale one."""
+    from pixelds.learning.learner import Learner
+
+    small = {"network": {"arch": "equi_unet", "unet_channels": 16}, "env": {"pixels": 32}}
+    cfg = from_dict(TrainConfig, {**small, "online": {"ema": 0.75}})
+    learner = Learner(cfg, torch.device("cpu"))
+    net, ema = learner.net, learner.ema
+    assert learner.policy is ema and ema is not net
+    depth = torch.zeros(1, 32, 32)
+    depth[0, 10:16, 12:18] = 0.03
+    in_hand, hold = torch.zeros(1, 24, 24), torch.zeros(1, dtype=torch.long)
+    with torch.no_grad():
+        before = ema.q_all(depth, in_hand, hold)  # expands and caches the average's filters
+        old = {k: v.clone() for k, v in ema.state_dict().items()}
+        for p in net.parameters():
+            p.add_(0.05 * torch.randn_like(p))  # as an optimizer step would, in place
+        learner.update_average()
+        after = ema.q_all(depth, in_hand, hold)
+    trained = net.state_dict()
+    for key, value in ema.state_dict().items():
+        assert torch.allclose(value, 0.75 * old[key] + 0.25 * trained[key], atol=1e-6), key
+    fresh = build_network(cfg.network).eval()
+    fresh.load_state_dict(ema.state_dict())
+    with torch.no_grad():
+        assert torch.allclose(after, fresh.q_all(depth, in_hand, hold), atol=1e-5)
+    assert not torch.allclose(after, before, atol=1e-4)
+    learner.start_average()
+    assert all(torch.equal(v, trained[k]) for k, v in ema.state_dict().items())
+
+
+def test_a_run_with_a_moving_average_reports_and_exports_it_and_a_fork_without_one_starts_it(
+    dataset, tmp_path, monkeypatch
+):
+    import yaml
+
+    from pixelds.learning.learner import Learner
+    from pixelds.learning.networks import load_network
+    from pixelds.learning.run_dir import find_network
+    from pixelds.typed_config import to_dict
+
+    plain = _cfg(dataset, expert_access=False, self_imitation=True, exploration="sample", episodes=3)
+    plain["eval"] = {"every": 3, "episodes": 1, "final_episodes": 1}
+    run = tmp_path / "run"
+    Trainer(from_dict(TrainConfig, plain), run, progress=False).train()  # no average
+    assert not list(run.glob("checkpoints/*/ema"))
+    # Fork it at episode 3 with an average and 3 more episodes: the average starts from the trained
+    # weights. The last checkpoint is the episode-3 one of the online phase, but for its phase.
+    state = next(run.glob("checkpoints/ckpt-*-0000003/state.json"))
+    meta = json.loads(state.read_text())
+    state.write_text(json.dumps({**meta, "trainer": {**meta["trainer"], "phase": "online"}}))
+    cfg = from_dict(TrainConfig, {**plain, "online": {**plain["online"], "episodes": 6, "ema": 0.9}})
+    (run / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    forked = load_network(state.parent / "network").state_dict()
+    starts, real = [], Learner.update_average
+
+    def update_average(self):  # the average before its first step is the fork's network
+        if not starts:
+            starts.append(all(torch.equal(v, forked[k]) for k, v in self.ema.state_dict().items()))
+        real(self)
+
+    monkeypatch.setattr(Learner, "update_average", update_average)
+    result = Trainer(cfg, run, resume=True, progress=False).train()
+    assert starts == [True]
+    assert result["state"]["episode"] == 6
+    assert result["network"] == "ema" and result["checkpoint"].endswith("/ema")
+    reported = find_network(run)
+    assert reported.name == "ema" and reported.parent.name == Path(result["checkpoint"]).parent.name
+    ema, trained = load_network(reported).state_dict(), load_network(reported.parent / "network").state_dict()
+    assert not all(torch.equal(v, trained[k]) for k, v in ema.items())  # updates since episode 3 moved it
+    # The run folder's LeRobot policy copy is the average too.
+    from safetensors.torch import load_file
+
+    exported = load_file(run / "model.safetensors")
+    assert any(k.endswith(next(iter(ema))) for k in exported)
+    for key, value in exported.items():
+        name = next(k for k in ema if key.endswith(k))
+        assert torch.equal(value, ema[name]), key
+    # A push stages the average: the network eval_info.json scored.
+    from pixelds.policies.publish import stage_policy
+
+    stage_policy(run, tmp_path / "staged", "someone/hb-ema")
+    staged = load_file(tmp_path / "staged/model.safetensors")
+    assert all(torch.equal(v, exported[k]) for k, v in staged.items())
+
+
+def test_online_ema_must_be_a_decay_below_one():
+    from pixelds.errors import PixeldsError
+
+    with pytest.raises(PixeldsError, match=r"online.ema: must be in \[0, 1\)"):
+        from_dict(TrainConfig, {"online": {"ema": 1.0}})

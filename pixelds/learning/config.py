@@ -120,6 +120,11 @@ class OnlineSection:
     # Successful online episodes become demonstrations (their own actions the labels) for the imitation
     # term: learning from the task's reward alone, which says only which episodes reached the goal.
     self_imitation: bool = False
+    # > 0: a moving average of the weights, updated after every online update with this decay (0.995
+    # averages about the last 200), is what acts, is evaluated and is reported; the trained weights go
+    # on learning underneath. Averaging the iterates takes out the noise of full-rate steps that knocks
+    # a behaviour-cloning network (annealed to a low rate) off its minimum early online.
+    ema: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -206,6 +211,8 @@ class TrainConfig:
             )
         if self.online.lr_end is not None and self.online.lr_end < 0:
             raise ConfigError("online.lr_end: must be >= 0 (or null to hold algo.lr)")
+        if not 0.0 <= self.online.ema < 1.0:
+            raise ConfigError("online.ema: must be in [0, 1) (0: act with the trained weights themselves)")
         if self.online.exploration not in ("auto", "noise", "sample", "guided", "none"):
             raise ConfigError("online.exploration: must be auto, noise, sample, guided or none")
         if self.online.self_imitation and ALGORITHMS[self.algo.name].imitation is None:

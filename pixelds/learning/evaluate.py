@@ -161,11 +161,18 @@ class Selection:
 
 
 def final_evaluation(
-    evaluator: Evaluator, cfg, net: PixelQNetwork, selection: Selection, state, checkpoint: Path
+    evaluator: Evaluator,
+    cfg,
+    net: PixelQNetwork,
+    selection: Selection,
+    state,
+    checkpoint: Path,
+    last: str = "last",
 ) -> dict:
     """The test-seed evaluation of the network a run reports (``network``: the best on the selection
-    seeds, else the last; ``checkpoint``: its folder), with the expert on the same seeds; with selection,
-    the last network's test score beside it. ``cfg`` is the run's config, ``state`` its counters."""
+    seeds, else ``net``, named ``last``: "last", or "ema" for a moving average; ``checkpoint``: its
+    folder), with the expert on the same seeds; with selection, ``net``'s test score beside it. ``cfg``
+    is the run's config, ``state`` its counters."""
     ev = cfg.eval
     if ev.final_episodes <= 0:
         return {"n_episodes": 0}
@@ -174,16 +181,17 @@ def final_evaluation(
     expert = evaluator.run(expert_policy, ev.seed_start, ev.final_episodes)
     summary["expert"] = {k: v for k, v in expert.items() if k != "episodes"}
     summary["task"] = cfg.task
-    summary["network"] = "last" if best is None else "best"
-    summary["checkpoint"] = str(checkpoint if best is None else checkpoint / "best")
+    last_folder = checkpoint / "ema" if last == "ema" else checkpoint
+    summary["network"] = last if best is None else "best"
+    summary["checkpoint"] = str(last_folder if best is None else checkpoint / "best")
     if best is not None:
         # When the last network is the selected one, its test score is already known.
         same = state.best_updates == state.updates
-        last = summary if same else evaluator.run(net, ev.seed_start, ev.final_episodes)
+        last_score = summary if same else evaluator.run(net, ev.seed_start, ev.final_episodes)
         summary["selection"] = {
             "episode": state.best_episode, "updates": state.best_updates, "valid_success": state.best_valid,
             "valid_episodes": ev.valid_episodes, "valid_seed_start": ev.valid_seed_start,
-            "last_pc_success": last["pc_success"], "last_checkpoint": str(checkpoint),
+            "last_pc_success": last_score["pc_success"], "last_checkpoint": str(last_folder),
         }  # fmt: skip
     return summary
 

@@ -1,4 +1,5 @@
-"""The learner: the Q network, its target copy and optimiser, and one gradient update on a batch.
+"""The learner: the Q network, its target copy, its moving average and optimiser, and one gradient
+update on a batch.
 
 The loss is :func:`pixelds.learning.algorithms.compute_loss`, a pure function of the batch; every
 hyper-parameter of an update comes resolved in :class:`~pixelds.learning.config.UpdateSettings`.
@@ -53,6 +54,28 @@ class Learner:
         # e2cnn's basis-expansion modules hash alike and compare by value, which costs 0.14 s a call.
         self._params = [p for group in self.opt.param_groups for p in group["params"]]
         self.updates = 0  # gradient updates made, over every phase
+        # online.ema: the averaged weights act and are reported; started from the trained ones online.
+        self.ema: PixelQNetwork | None = copy.deepcopy(self.net).eval() if cfg.online.ema > 0 else None
+        self._ema_decay = cfg.online.ema
+        self._ema_params = list(self.ema.parameters()) if self.ema is not None else []
+
+    @property
+    def policy(self) -> PixelQNetwork:
+        """The network that acts and is evaluated: the moving average where there is one."""
+        return self.ema if self.ema is not None else self.net
+
+    def start_average(self) -> None:
+        """Restart the moving average from the trained weights (at the start of the online phase)."""
+        if self.ema is not None:
+            self.ema.load_state_dict(self.net.state_dict())
+
+    def update_average(self) -> None:
+        """Move the average a step towards the trained weights (after an online update)."""
+        if self.ema is None:
+            return
+        with torch.no_grad():
+            # In place, so the averaged network's filter caches see the new weights (version counters).
+            torch._foreach_lerp_(self._ema_params, self._params, 1.0 - self._ema_decay)
 
     def update(self, batch: TensorBatch, s: UpdateSettings) -> tuple[dict[str, float], torch.Tensor]:
         """One gradient step on ``batch``; the logged loss terms and the per-sample value errors."""
@@ -89,6 +112,7 @@ class Learner:
             raise PixeldsError(f"init: {exc}") from None
         if self.target is not None:
             self.target.load_state_dict(self.net.state_dict())
+        self.start_average()
 
 
 class LossLog:

@@ -11,6 +11,7 @@
       checkpoints/ckpt-<updates>-<episode>/
         network/ target/     safetensors + config.json (pixelds.learning.networks format)
         best/                the best network on the selection seeds so far (eval.valid_episodes > 0)
+        ema/                 the moving average of the weights, the network that acts (online.ema > 0)
         optim.pt             optimizer and RNG states
         state.json           counters (phase, episode, env steps, updates, selection) and RNG states
         buffer.npz           replay buffer (unless save_buffer: false)
@@ -53,6 +54,7 @@ if TYPE_CHECKING:
 # (fewer threads on a busy box; a variant renamed, or one added to the recipe since, its own overrides
 # already applied).
 EXECUTION_KEYS = ("name", "threads", "seeds", "variants", "save_buffer")
+NETWORK_PARTS = ("network", "target", "best", "ema")  # the network folders a checkpoint may hold
 
 
 def _identity(config: dict) -> dict:
@@ -96,7 +98,8 @@ class TrainerState:
 
 @dataclass
 class Checkpoint:
-    """Everything a resume restores: the networks (``best`` only with selection), the optimizer and the
+    """Everything a resume restores: the networks (``best`` only with selection, ``ema`` only with a
+    moving average), the optimizer and the
     random states, the counters, and the buffer when the run saves it."""
 
     state: TrainerState
@@ -107,6 +110,7 @@ class Checkpoint:
     augment_rng: dict
     target: PixelQNetwork | None = None
     best: PixelQNetwork | None = None
+    ema: PixelQNetwork | None = None
     buffer: dict[str, np.ndarray] | None = None
     facts: dict = field(default_factory=dict)  # task, env, run: what the networks' config.json say
 
@@ -266,7 +270,7 @@ class RunDir:
         from pixelds.learning.networks import save_network
 
         def write(folder: Path) -> None:
-            for part in ("network", "target", "best"):
+            for part in NETWORK_PARTS:
                 net = getattr(ckpt, part)
                 if net is not None:
                     save_network(net, folder / part, **ckpt.facts)
@@ -283,9 +287,12 @@ class RunDir:
         s = ckpt.state
         return self.save_checkpoint(f"ckpt-{s.updates:09d}-{s.episode:07d}", write)
 
-    def restore_checkpoint(self, network: PixelQNetwork, target: PixelQNetwork | None) -> Checkpoint | None:
-        """The newest intact checkpoint, its weights loaded into ``network`` and ``target`` in place (None
-        when there is none). Damaged newer ones are set aside."""
+    def restore_checkpoint(
+        self, network: PixelQNetwork, target: PixelQNetwork | None, ema: PixelQNetwork | None = None
+    ) -> Checkpoint | None:
+        """The newest intact checkpoint, its weights loaded into ``network``, ``target`` and ``ema`` in
+        place (None when there is none; ``Checkpoint.ema`` is None where it holds no average). Damaged
+        newer ones are set aside."""
         import copy
 
         import numpy as np
@@ -303,6 +310,10 @@ class RunDir:
         best = None
         if (folder / "best").exists():
             best = load_weights(copy.deepcopy(network), folder / "best").eval()
+        if ema is not None and (folder / "ema").exists():
+            load_weights(ema, folder / "ema")
+        else:
+            ema = None
         blob = torch.load(folder / "optim.pt", weights_only=False)
         meta = json.loads((folder / "state.json").read_text())
         buffer = None
@@ -311,7 +322,7 @@ class RunDir:
                 buffer = {k: z[k] for k in z.files}
         return Checkpoint(
             TrainerState(**meta["trainer"]), network, blob["optimizer"], blob["torch_rng"], meta["numpy_rng"],
-            meta["augment_rng"], target=target, best=best, buffer=buffer,
+            meta["augment_rng"], target=target, best=best, ema=ema, buffer=buffer,
         )  # fmt: skip
 
     def set_aside_after(self, checkpoint: Path) -> None:
@@ -353,8 +364,9 @@ def find_network(path: str | Path, warn: bool = True) -> Path:
     """The network folder inside a run, a checkpoint, or the folder itself.
 
     For a run it is the network the run reports: the one its ``eval_info.json`` names (``network``:
-    ``best`` on the selection seeds, or ``last``) in its latest checkpoint; before the final evaluation,
-    the best so far where selection keeps one. ``CHECKPOINT/network`` names the last one. With
+    ``best`` on the selection seeds, ``ema`` the moving average, or ``last``) in its latest checkpoint;
+    before the final evaluation, the best so far where selection keeps one, else the average where there
+    is one (a checkpoint folder likewise). ``CHECKPOINT/network`` names the trained weights. With
     ``warn``, one line on stderr when the checkpoint used is not the one ``eval_info.json`` scored.
     """
     path = Path(path)
@@ -362,17 +374,25 @@ def find_network(path: str | Path, warn: bool = True) -> Path:
     if not is_run and (path / "config.json").is_file() and (path / "model.safetensors").is_file():
         return path
     if (path / "network/config.json").is_file():  # a checkpoint folder
-        return path / "best" if (path / "best/config.json").is_file() else path / "network"
+        return path / _reported_part(path)
     latest = RunDir(path).latest_checkpoint()
     if latest is None:
         raise ValueError(f"{path}: no network checkpoint here (expected config.json + model.safetensors)")
     info = json.loads((path / "eval_info.json").read_text()) if (path / "eval_info.json").is_file() else {}
-    has_best = (latest / "best/config.json").is_file()
-    reported = info.get("network") or ("best" if has_best else "last")
     scored = Path(info["checkpoint"]) if info.get("checkpoint") else None  # none without a final evaluation
     if warn and scored is not None and latest.name not in (scored.name, scored.parent.name):
         note(f"{path}: {latest.name} is not the checkpoint eval_info.json scored ({scored}); using it")
-    return latest / ("best" if reported == "best" and has_best else "network")
+    return latest / _reported_part(latest, info.get("network"))
+
+
+def _reported_part(checkpoint: Path, reported: str | None = None) -> str:
+    """The folder in ``checkpoint`` of the network ``reported`` (eval_info.json's ``network``), or where
+    none is named, of the best one it holds: ``best``, then ``ema``, then ``network``."""
+    held = [p for p in ("best", "ema") if (checkpoint / p / "config.json").is_file()]
+    if reported is not None:
+        part = {"last": "network"}.get(reported, reported)
+        return part if part in held else "network"
+    return held[0] if held else "network"
 
 
 def checkpoint_problem(folder: Path, require: tuple[str, ...] = ("network",)) -> str | None:
@@ -391,7 +411,7 @@ def checkpoint_problem(folder: Path, require: tuple[str, ...] = ("network",)) ->
         return "state.json is missing"
     except (OSError, ValueError) as exc:
         return f"state.json: {_first_line(exc)}"
-    for part in ("network", "target", "best"):
+    for part in NETWORK_PARTS:
         sub = folder / part
         if part not in require and not sub.exists():
             continue

@@ -81,6 +81,7 @@ class Trainer:
         self._wall0 = s.wall_s - t0
         if s.phase == "pretrain":
             self._pretrain()
+            self.learner.start_average()
             if cfg.eval.every > 0 and cfg.online.episodes > 0:
                 self._log_eval_point(test=True)  # the curve's first point: before online
             s.phase = "online"
@@ -93,8 +94,9 @@ class Trainer:
                 self._log_eval_point(test=False)
             s.phase = "done"
             self._checkpoint()
-        net, checkpoint = self.learner.net, self.run.latest_checkpoint()
-        result = final_evaluation(self.evaluator, cfg, net, self.selection, self.state, checkpoint)
+        net, checkpoint = self.learner.policy, self.run.latest_checkpoint()
+        last = "ema" if self.learner.ema is not None else "last"
+        result = final_evaluation(self.evaluator, cfg, net, self.selection, self.state, checkpoint, last)
         result.update(prefill=prefill_report, resumed=resumed, state=asdict(s), wall_s=self._elapsed())
         result["expert_queries"] = query_report(self.demo_queries, s.online_queries)
         self.run.write_json("eval_info.json", result)
@@ -165,16 +167,19 @@ class Trainer:
             bar.close()
 
     def _act(self, obs: list[dict], experts: list, eps: float):
-        net, on = self.learner.net, self.cfg.online
+        net, on = self.learner.policy, self.cfg.online
+        training = net.training  # the trained weights go back to training; an average stays in eval
         net.eval()
         actions = select_actions(net, obs, experts, self.exploration, eps, on.noise_c, self.rng, self.device,
                                  temperature=self.online_settings.temperature)  # fmt: skip
-        net.train()
+        net.train(training)
         return actions
 
     def _update(self, settings, online: bool) -> None:
         batch, tensors = sample_batch(self.buf, self.augmenter, settings, online, self.device)
         terms, errors = self.learner.update(tensors, settings)
+        if online:
+            self.learner.update_average()
         self.buf.update_priorities(batch.index, errors.cpu().numpy())
         self.state.updates = self.learner.updates
         self._losses.add(terms)
@@ -206,9 +211,10 @@ class Trainer:
     def _score(self, row: dict, test: bool) -> None:
         """Test-seed success into ``row`` (``test``), and the selection score where it is due."""
         if test:
-            summary = self.evaluator.run(self.learner.net, self.cfg.eval.seed_start, self.cfg.eval.episodes)
+            ev = self.cfg.eval
+            summary = self.evaluator.run(self.learner.policy, ev.seed_start, ev.episodes)
             row.update(eval_success=summary["pc_success"] / 100, eval_episodes=summary["n_episodes"])
-        row["valid_success"] = self.selection.consider(self.learner.net, self.state)
+        row["valid_success"] = self.selection.consider(self.learner.policy, self.state)
 
     def _checkpoint(self) -> None:
         self.state.wall_s = self._elapsed()
@@ -216,16 +222,19 @@ class Trainer:
         self.run.write_checkpoint(Checkpoint(
             self.state, learner.net, learner.opt.state_dict(), torch.get_rng_state(), rng,
             self.augmenter.rng.bit_generator.state,
-            target=learner.target, best=self.selection.best,
+            target=learner.target, best=self.selection.best, ema=learner.ema,
             buffer=self.buf.state_dict() if cfg.save_buffer else None,
             facts={"task": cfg.task, "env": cfg.env.overrides(), "run": cfg.name},
         ))  # fmt: skip
 
     def _restore(self) -> bool:
         learner = self.learner
-        ckpt = self.run.restore_checkpoint(learner.net, learner.target)
+        ckpt = self.run.restore_checkpoint(learner.net, learner.target, learner.ema)
         if ckpt is None:
             return False
+        if learner.ema is not None and ckpt.ema is None:
+            # Written before online.ema was set (a fork of an earlier run): the average starts here.
+            learner.start_average()
         learner.opt.load_state_dict(ckpt.optimizer)
         torch.set_rng_state(ckpt.torch_rng)
         self.state, learner.updates = ckpt.state, ckpt.state.updates

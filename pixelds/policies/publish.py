@@ -42,8 +42,8 @@ def _reported_eval(run: Path) -> dict:
 def _check_reported(run: Path, info: dict, folder: Path) -> None:
     """The network found in the run must be the one eval_info.json evaluated."""
     reported = Path(info.get("checkpoint", ""))
-    best = (info.get("network") or ("best" if reported.name == "best" else "last")) == "best"
-    want = (reported.parent.name, "best") if best else (reported.name, "network")
+    part = info.get("network") or ("best" if reported.name == "best" else "last")
+    want = (reported.name, "network") if part == "last" else (reported.parent.name, part)
     if folder.parts[-2:] != want:
         raise PixeldsError(
             f"{run}: its latest checkpoint ({folder.relative_to(run)}) is not the network eval_info.json "
