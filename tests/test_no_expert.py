@@ -242,6 +242,24 @@ def test_a_run_with_a_moving_average_reports_and_exports_it_and_a_fork_without_o
     assert all(torch.equal(v, exported[k]) for k, v in staged.items())
 
 
+def test_pretraining_checkpoints_hold_no_average_and_the_first_online_one_holds_the_pretrained_net(
+    dataset, tmp_path
+):
+    from pixelds.learning.networks import load_network
+    from pixelds.learning.run_dir import find_network
+
+    cfg = _cfg(dataset, ema=0.9, episodes=0)
+    cfg["pretrain"] = {"updates": 40, "checkpoint_every": 20}
+    cfg["eval"] = {"final_episodes": 1}
+    run = tmp_path / "run"
+    Trainer(from_dict(TrainConfig, cfg), run, progress=False).train()
+    pretraining, online = sorted(run.glob("checkpoints/ckpt-*"))  # at updates 20 and 40
+    assert not (pretraining / "ema").exists() and find_network(pretraining).name == "network"
+    ema, net = (load_network(online / part).state_dict() for part in ("ema", "network"))
+    assert all(torch.equal(v, net[k]) for k, v in ema.items())  # no online update yet
+    assert find_network(run) == online / "ema"
+
+
 def test_online_ema_must_be_a_decay_below_one():
     from pixelds.errors import PixeldsError
 

@@ -99,8 +99,8 @@ class TrainerState:
 @dataclass
 class Checkpoint:
     """Everything a resume restores: the networks (``best`` only with selection, ``ema`` only with a
-    moving average), the optimizer and the
-    random states, the counters, and the buffer when the run saves it."""
+    moving average, from the online phase on), the optimizer and the random states, the counters, and
+    the buffer when the run saves it."""
 
     state: TrainerState
     network: PixelQNetwork

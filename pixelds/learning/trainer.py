@@ -222,7 +222,8 @@ class Trainer:
         self.run.write_checkpoint(Checkpoint(
             self.state, learner.net, learner.opt.state_dict(), torch.get_rng_state(), rng,
             self.augmenter.rng.bit_generator.state,
-            target=learner.target, best=self.selection.best, ema=learner.ema,
+            target=learner.target, best=self.selection.best,
+            ema=learner.ema if self.state.phase != "pretrain" else None,  # it starts with the online phase
             buffer=self.buf.state_dict() if cfg.save_buffer else None,
             facts={"task": cfg.task, "env": cfg.env.overrides(), "run": cfg.name},
         ))  # fmt: skip
