@@ -3,7 +3,10 @@
 # with place transitions re-laid out too (relayout_places: from 10 demonstrations 79% -> 94%, results/no_expert),
 # then online episodes with no expert: the network acts (sampling from its own softmax on a share of steps) and
 # every episode that reaches the goal joins the demonstrations, labelled with its own actions (self-imitation,
-# the reward's only signal); failed ones are dropped. Held-out success after pretraining and every 100 episodes.
+# the reward's only signal); failed ones are dropped. A moving average of the weights (online.ema) acts and is
+# reported: the full-rate online steps would first knock the annealed network off its minimum (from 10, seed 0
+# fell from 84% to 62% at episode 100 without it; results/no_expert). Held-out success after pretraining and
+# every 100 episodes.
 #   pixelds sweep recipes/no_expert/house_building_4.yaml threads=1 --parallel 2 --out results/no_expert/house_building_4
 name: no_expert-house_building_4
 task: house_building_4
@@ -29,6 +32,7 @@ online:
   eps_end: 0.1
   eps_episodes: 1000
   lr_end: 1.0e-5
+  ema: 0.995              # about the last 200 updates (~65 episodes)
 eval: {every: 100, episodes: 50, final_episodes: 100}
 checkpoint_every: 100
 variants:

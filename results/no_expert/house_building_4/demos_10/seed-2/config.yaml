@@ -74,6 +74,7 @@ online:
   seed_start: 502000000
   lr_end: 1.0e-05
   self_imitation: true
+  ema: 0.995
 eval:
   every: 100
   episodes: 50

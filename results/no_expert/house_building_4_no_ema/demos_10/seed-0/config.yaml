@@ -1,5 +1,5 @@
-name: no_expert-house_building_4-ema_0.995-demos_10
-seed: 2
+name: no_expert-house_building_4-no_ema-demos_10
+seed: 0
 device: cpu
 threads: 1
 task: house_building_4
@@ -71,10 +71,9 @@ online:
   eps_end: 0.1
   eps_episodes: 1000
   noise_c: 0.1
-  seed_start: 502000000
+  seed_start: 500000000
   lr_end: 1.0e-05
   self_imitation: true
-  ema: 0.995
 eval:
   every: 100
   episodes: 50
