@@ -390,8 +390,7 @@ def _reported_part(checkpoint: Path, reported: str | None = None) -> str:
     none is named, of the best one it holds: ``best``, then ``ema``, then ``network``."""
     held = [p for p in ("best", "ema") if (checkpoint / p / "config.json").is_file()]
     if reported is not None:
-        part = {"last": "network"}.get(reported, reported)
-        return part if part in held else "network"
+        return reported if reported in held else "network"  # "last" is the trained weights
     return held[0] if held else "network"
 
 

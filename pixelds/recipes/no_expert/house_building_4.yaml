@@ -1,12 +1,11 @@
 # Learning from the demonstrations alone on house_building_4: the behaviour-cloning pretraining of
 # recipes/demos/house_building_4.yaml (equi_unet with the stage head, 49 SE(2) copies, re-layout, 4000 updates)
-# with place transitions re-laid out too (relayout_places: from 10 demonstrations 79% -> 94%, results/no_expert),
+# with place transitions re-laid out too (relayout_places: the second cube's spacing is where the start failed),
 # then online episodes with no expert: the network acts (sampling from its own softmax on a share of steps) and
 # every episode that reaches the goal joins the demonstrations, labelled with its own actions (self-imitation,
 # the reward's only signal); failed ones are dropped. A moving average of the weights (online.ema) acts and is
-# reported: the full-rate online steps would first knock the annealed network off its minimum (from 10, seed 0
-# fell from 84% to 62% at episode 100 without it; results/no_expert). Held-out success after pretraining and
-# every 100 episodes.
+# reported, so that the full-rate online steps do not first knock the annealed network off its minimum
+# (results/no_expert). Held-out success after pretraining and every 100 episodes.
 #   pixelds sweep recipes/no_expert/house_building_4.yaml threads=1 --parallel 2 --out results/no_expert/house_building_4
 name: no_expert-house_building_4
 task: house_building_4
