@@ -265,3 +265,40 @@ def test_online_ema_must_be_a_decay_below_one():
 
     with pytest.raises(PixeldsError, match=r"online.ema: must be in \[0, 1\)"):
         from_dict(TrainConfig, {"online": {"ema": 1.0}})
+
+
+def test_a_curve_pools_its_checkpoints_evaluations_on_more_test_seeds(tmp_path):
+    """extend_curve.py records evaluations on further test seeds by the episode in the checkpoint's
+    name; no_expert_table.py --more-seeds pools each point with them, refuses an evaluation of a
+    checkpoint other than the one the curve evaluated, and leaves a point without one out of the dip."""
+    import shutil
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    run = tmp_path / "arm/seed-2"
+    run.mkdir(parents=True)
+    for name in ("config.yaml", "metrics.csv", "eval_info.json"):  # 78% at episode 0, 66% at 300 (50 seeds)
+        shutil.copy(root / "results/no_expert/house_building_4/demos_10/seed-2" / name, run / name)
+    evals = []
+    for episode, updates, pc in ((0, 4000, 66.0), (300, 4917, 80.0)):
+        path = tmp_path / f"e{episode}.json"
+        info = {"checkpoint": f"x/ckpt-{updates:09d}-{episode:07d}/network", "seed_start": 1000000050,
+                "n_episodes": 50, "pc_success": pc}  # fmt: skip
+        path.write_text(json.dumps(info))
+        evals.append(str(path))
+    extend = [sys.executable, str(root / "scripts/studies/extend_curve.py"), str(run)]
+    table = [sys.executable, str(root / "scripts/studies/no_expert_table.py"), str(tmp_path / "arm")]
+    assert subprocess.run([*extend, *evals], capture_output=True, text=True).returncode == 0
+    out = subprocess.run([*table, "--more-seeds"], capture_output=True, text=True, check=True).stdout
+    row = next(line for line in out.splitlines() if line.startswith("| seed-2"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1] == "72%" and cells[4] == "73%"  # (78 + 66) / 2 and (66 + 80) / 2
+    assert cells[3] == "68% (50)" and cells[13] == "none"  # 68% at 200 on 50 seeds only is not a dip
+    plain = subprocess.run(table, capture_output=True, text=True, check=True).stdout
+    assert "| +12 pts |" in plain  # the first 50 seeds alone: 66% at 300 against 78%
+    wrong = tmp_path / "e300.json"
+    wrong.write_text(wrong.read_text().replace("ckpt-000004917", "ckpt-000004918"))
+    assert subprocess.run([*extend, *evals], capture_output=True, text=True).returncode == 0
+    bad = subprocess.run([*table, "--more-seeds"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "episode 300 was evaluated at 4917 updates" in bad.stderr
