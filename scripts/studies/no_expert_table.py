@@ -24,13 +24,14 @@ def pooled(run: Path, evals: dict[int, float], counts: dict[int, int], updates: 
     done = set()
     for r in csv.DictReader(path.open()) if path.is_file() else []:
         e, n = int(r["episode"]), int(r["eval_episodes"])
-        if e in evals and int(r["updates"]) != updates[e]:
+        if e not in evals:
+            continue
+        if int(r["updates"]) != updates[e]:
             raise SystemExit(f"{path}: episode {e} was evaluated at {updates[e]} updates, "
                              f"its checkpoint there at {r['updates']}")  # fmt: skip
-        if e in evals:
-            evals[e] = (evals[e] * counts[e] + float(r["eval_success"]) * n) / (counts[e] + n)
-            counts[e] += n
-            done.add(e)
+        evals[e] = (evals[e] * counts[e] + float(r["eval_success"]) * n) / (counts[e] + n)
+        counts[e] += n
+        done.add(e)
     return done
 
 
