@@ -302,3 +302,32 @@ def test_a_curve_pools_its_checkpoints_evaluations_on_more_test_seeds(tmp_path):
     assert subprocess.run([*extend, *evals], capture_output=True, text=True).returncode == 0
     bad = subprocess.run([*table, "--more-seeds"], capture_output=True, text=True)
     assert bad.returncode != 0 and "episode 300 was evaluated at 4917 updates" in bad.stderr
+
+
+def test_each_curve_point_keeps_the_network_it_scored_and_extend_curve_scores_it_again(dataset, tmp_path):
+    """RUN/curve/ holds the network behind every test point (checkpoints keep only the last two);
+    extend_curve.py evaluates them, and on the curve's own seeds each repeats its point."""
+    import subprocess
+    import sys
+
+    cfg = _cfg(dataset, expert_access=False, self_imitation=True, exploration="sample", ema=0.9)
+    run = tmp_path / "run"
+    Trainer(from_dict(TrainConfig, {**cfg, "checkpoint_every": 3}), run, progress=False).train()
+    rows = [r for r in csv.DictReader((run / "metrics.csv").open()) if r["eval_success"]]
+    kept = sorted(p.name for p in (run / "curve").iterdir())
+    assert kept == [f"ckpt-{int(r['updates']):09d}-{int(r['episode']):07d}" for r in rows]  # episodes 0, 3, 6
+    from safetensors.torch import load_file
+
+    at_six = run / "checkpoints" / kept[-1]  # the checkpoint of episode 6, written after its evaluation
+    scored, ema, trained = (load_file(p / "model.safetensors") for p in
+                            (run / "curve" / kept[-1], at_six / "ema", at_six / "network"))  # fmt: skip
+    assert all(torch.equal(v, ema[k]) for k, v in scored.items())  # the average acts and is scored
+    assert not all(torch.equal(v, trained[k]) for k, v in scored.items())
+    root = Path(__file__).resolve().parents[1]
+    script = [sys.executable, str(root / "scripts/studies/extend_curve.py"), str(run)]
+    seeds = ["--seed-start", str(cfg["eval"].get("seed_start", 1_000_000_000)), "--episodes", "2"]
+    subprocess.run([*script, *seeds], check=True, capture_output=True)
+    again = list(csv.DictReader((run / "curve_more_seeds.csv").open()))
+    assert [(a["episode"], float(a["eval_success"])) for a in again] == [
+        (r["episode"], float(r["eval_success"])) for r in rows
+    ]

@@ -16,6 +16,10 @@
         state.json           counters (phase, episode, env steps, updates, selection) and RNG states
         buffer.npz           replay buffer (unless save_buffer: false)
       checkpoints/damaged/   checkpoints a resume passed over because a file in them did not read
+      curve/ckpt-<updates>-<episode>/
+                             the network each test evaluation of the curve scored (safetensors +
+                             config.json, ~1 MB), kept after its checkpoint is pruned, so that a point
+                             can be scored again on more test seeds
 
 A checkpoint is written to a temporary folder and renamed, and LATEST is replaced atomically, so a
 kill leaves the previous checkpoint usable. A checkpoint damaged afterwards (truncated, a file gone)
@@ -352,6 +356,22 @@ class RunDir:
                 shutil.rmtree(old, ignore_errors=True)
         for stale in self.checkpoints.glob(".tmp-*"):
             shutil.rmtree(stale, ignore_errors=True)
+        return final
+
+    def keep_curve_network(self, net: PixelQNetwork, updates: int, episode: int, facts: dict) -> Path:
+        """``net``, the network a curve point scored, as ``curve/ckpt-<updates>-<episode>/`` (written whole
+        or not at all; a resume that scores the point again replaces it)."""
+        from pixelds.learning.networks import save_network
+
+        curve = self.root / "curve"
+        curve.mkdir(exist_ok=True)
+        name = f"ckpt-{updates:09d}-{episode:07d}"
+        tmp = curve / f".tmp-{name}"
+        shutil.rmtree(tmp, ignore_errors=True)
+        save_network(net, tmp, **facts)
+        final = curve / name
+        shutil.rmtree(final, ignore_errors=True)
+        os.replace(tmp, final)
         return final
 
     def write_json(self, name: str, obj: Any) -> Path:

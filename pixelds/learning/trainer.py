@@ -209,11 +209,14 @@ class Trainer:
         self.run.append_metrics({**row, "wall_s": self._elapsed()})
 
     def _score(self, row: dict, test: bool) -> None:
-        """Test-seed success into ``row`` (``test``), and the selection score where it is due."""
+        """Test-seed success into ``row`` (``test``), with the network scored kept in RUN/curve/ (checkpoints
+        are pruned; a point can then be scored again on more seeds), and the selection score where due."""
         if test:
             ev = self.cfg.eval
             summary = self.evaluator.run(self.learner.policy, ev.seed_start, ev.episodes)
             row.update(eval_success=summary["pc_success"] / 100, eval_episodes=summary["n_episodes"])
+            s = self.state
+            self.run.keep_curve_network(self.learner.policy, s.updates, s.episode, self._facts())
         row["valid_success"] = self.selection.consider(self.learner.policy, self.state)
 
     def _checkpoint(self) -> None:
@@ -225,8 +228,12 @@ class Trainer:
             target=learner.target, best=self.selection.best,
             ema=learner.ema if self.state.phase != "pretrain" else None,  # it starts with the online phase
             buffer=self.buf.state_dict() if cfg.save_buffer else None,
-            facts={"task": cfg.task, "env": cfg.env.overrides(), "run": cfg.name},
+            facts=self._facts(),
         ))  # fmt: skip
+
+    def _facts(self) -> dict:
+        """What a saved network's config.json says about where it acts."""
+        return {"task": self.cfg.task, "env": self.cfg.env.overrides(), "run": self.cfg.name}
 
     def _restore(self) -> bool:
         learner = self.learner
