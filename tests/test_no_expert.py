@@ -325,7 +325,9 @@ def test_each_curve_point_keeps_the_network_it_scored_and_extend_curve_scores_it
     assert not all(torch.equal(v, trained[k]) for k, v in scored.items())
     root = Path(__file__).resolve().parents[1]
     script = [sys.executable, str(root / "scripts/studies/extend_curve.py"), str(run)]
-    seeds = ["--seed-start", str(cfg["eval"].get("seed_start", 1_000_000_000)), "--episodes", "2"]
+    from pixelds.env.seeds import EVAL_SEED_START  # the curve's test seeds (eval.seed_start unset)
+
+    seeds = ["--seed-start", str(EVAL_SEED_START), "--episodes", "2"]
     subprocess.run([*script, *seeds], check=True, capture_output=True)
     again = list(csv.DictReader((run / "curve_more_seeds.csv").open()))
     assert [(a["episode"], float(a["eval_success"])) for a in again] == [
