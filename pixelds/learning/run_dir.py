@@ -341,14 +341,7 @@ class RunDir:
 
     def save_checkpoint(self, name: str, write: Callable[[Path], None]) -> Path:
         """``write(folder)`` fills a temporary folder that then becomes ``checkpoints/name``."""
-        self.checkpoints.mkdir(parents=True, exist_ok=True)
-        tmp = self.checkpoints / f".tmp-{name}"
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir()
-        write(tmp)
-        final = self.checkpoints / name
-        shutil.rmtree(final, ignore_errors=True)
-        os.replace(tmp, final)
+        final = _write_folder(self.checkpoints / name, write)
         write_text_atomic(self.checkpoints / "LATEST", name + "\n")
         done = sorted(p for p in self.checkpoints.iterdir() if p.is_dir() and p.name.startswith("ckpt-"))
         for old in done[:-KEEP_CHECKPOINTS]:
@@ -363,21 +356,26 @@ class RunDir:
         or not at all; a resume that scores the point again replaces it)."""
         from pixelds.learning.networks import save_network
 
-        curve = self.root / "curve"
-        curve.mkdir(exist_ok=True)
-        name = f"ckpt-{updates:09d}-{episode:07d}"
-        tmp = curve / f".tmp-{name}"
-        shutil.rmtree(tmp, ignore_errors=True)
-        save_network(net, tmp, **facts)
-        final = curve / name
-        shutil.rmtree(final, ignore_errors=True)
-        os.replace(tmp, final)
-        return final
+        folder = self.root / "curve" / f"ckpt-{updates:09d}-{episode:07d}"
+        return _write_folder(folder, lambda tmp: save_network(net, tmp, **facts))
 
     def write_json(self, name: str, obj: Any) -> Path:
         path = self.root / name
         write_text_atomic(path, json.dumps(obj, indent=2) + "\n")
         return path
+
+
+def _write_folder(final: Path, write: Callable[[Path], None]) -> Path:
+    """``write(tmp)`` fills a fresh ``.tmp-`` sibling that then replaces ``final``, so a kill never leaves
+    a half-written folder under the final name."""
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = final.parent / f".tmp-{final.name}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    write(tmp)
+    shutil.rmtree(final, ignore_errors=True)
+    os.replace(tmp, final)
+    return final
 
 
 def find_network(path: str | Path, warn: bool = True) -> Path:

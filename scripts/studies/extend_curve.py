@@ -17,11 +17,11 @@ kill goes on where it stopped.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
+import io
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 FIELDS = ["episode", "updates", "seed_start", "eval_episodes", "eval_success", "checkpoint"]
@@ -39,16 +39,20 @@ def row(path: Path) -> dict:
 
 def evaluate_curve(run: Path, seed_start: int, episodes: int) -> list[Path]:
     """``pixelds eval`` of every network in RUN/curve/ on the given test seeds (done ones skipped)."""
+    from pixelds.cli.main import main as cli_main
+
     nets = sorted(p for p in (run / "curve").glob("ckpt-*") if (p / "model.safetensors").is_file())
     if not nets:
         raise SystemExit(f"{run}/curve: no curve networks (runs before the trainer kept them have none)")
     out = []
     for i, net in enumerate(nets, 1):
         path = net / f"eval_seeds_{seed_start}-{seed_start + episodes - 1}.json"
-        if not path.is_file():
-            cmd = [sys.executable, "-m", "pixelds.cli.main", "eval", str(net), "--episodes", str(episodes),
-                   "--seed-start", str(seed_start), "--no-reference", "--out", str(path)]  # fmt: skip
-            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        if not path.is_file():  # in this process: torch and the simulator load once for the whole curve
+            args = ["eval", str(net), "--episodes", str(episodes), "--seed-start", str(seed_start),
+                    "--no-reference", "--out", str(path)]  # fmt: skip
+            with contextlib.redirect_stdout(io.StringIO()):
+                if cli_main(args) != 0:
+                    raise SystemExit(f"{net}: pixelds eval failed (its error is above)")
         print(f"[{i}/{len(nets)}] {net.name}: {json.loads(path.read_text())['pc_success']:.0f}%", flush=True)
         out.append(path)
     return out

@@ -37,9 +37,10 @@ def pooled(run: Path, evals: dict[int, float], counts: dict[int, int], updates: 
 
 def seed_row(run: Path, after: int, more_seeds: bool = False) -> tuple[list[int], dict]:
     rows = list(csv.DictReader((run / "metrics.csv").open()))
-    evals = {int(r["episode"]): float(r["eval_success"]) for r in rows if r.get("eval_success")}
-    counts = {int(r["episode"]): int(r["eval_episodes"] or 0) for r in rows if r.get("eval_success")}
-    updates = {int(r["episode"]): int(r["updates"]) for r in rows if r.get("eval_success")}
+    scored = [r for r in rows if r.get("eval_success")]
+    evals = {int(r["episode"]): float(r["eval_success"]) for r in scored}
+    counts = {int(r["episode"]): int(r["eval_episodes"] or 0) for r in scored}
+    updates = {int(r["episode"]): int(r["updates"]) for r in scored}
     info = json.loads((run / "eval_info.json").read_text()) if (run / "eval_info.json").is_file() else {}
     kept = pooled(run, evals, counts, updates) if more_seeds else set(evals)
     start = evals.get(0) if 0 in kept else None
