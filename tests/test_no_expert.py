@@ -62,6 +62,17 @@ def test_self_imitation_labels_a_success_with_its_own_actions_and_a_failure_with
     assert (lost.expert_action == -1).all() and not lost.is_expert.any()
 
 
+def test_dagger_keeps_an_optimal_action_as_its_label_and_takes_the_expert_s_elsewhere():
+    ep = _episode(False)
+    # tau* 3, 2, 2: the first action made a shortest plan's progress, the second did not
+    ep["info"] = [{**i, "tau_star": t} for i, t in zip(ep["info"], (3, 2, 2), strict=True)]
+    kept = to_episode(ep, terminal=False, expert_access=True, keep_optimal=True)
+    assert kept.expert_action.tolist() == [[3, 3, 1], [1, 2, 0], [1, 2, 0]]
+    assert to_episode(ep, terminal=False, expert_access=True).expert_action[:2].tolist() == [[1, 2, 0]] * 2
+    with pytest.raises(ValueError, match="keep_optimal_actions: needs online.expert_access"):
+        from_dict(TrainConfig, _cfg(Path("unused"), expert_access=False, keep_optimal_actions=True))
+
+
 def test_sampled_exploration_follows_the_softmax_of_the_q_map():
     q = torch.full((2, 3, 4), -50.0)
     q[1, 2, 3], q[0, 0, 1] = 0.0, np.log(3.0)  # probabilities 1/4 and 3/4, the rest ~0

@@ -192,11 +192,14 @@ class OnlineCollector:
         self.idle = [i for i in self.idle if i not in starting]
 
 
-def to_episode(ep: dict, terminal: bool, expert_access: bool, self_imitate: bool = False) -> Episode:
+def to_episode(
+    ep: dict, terminal: bool, expert_access: bool, self_imitate: bool = False, keep_optimal: bool = False
+) -> Episode:
     """A finished online episode as the buffer stores it; without expert access its labels and tau*
     are unknown (-1), so nothing downstream can learn from the expert. ``self_imitate`` labels a
     successful episode with its own actions instead: they reached the goal, so behaviour cloning may copy
-    them as it copies a demonstration (success-filtered behaviour cloning)."""
+    them as it copies a demonstration (success-filtered behaviour cloning). ``keep_optimal`` labels each
+    action that lowered tau* by one with itself rather than the expert's choice."""
     infos = ep["info"]
     actions = np.stack(ep["actions"])
     if self_imitate and infos[-1]["success"]:
@@ -205,6 +208,10 @@ def to_episode(ep: dict, terminal: bool, expert_access: bool, self_imitate: bool
     else:
         labels = np.stack([i["expert_action"] if expert_access else np.full(3, -1) for i in infos])
         is_expert = np.array(ep["expert"], dtype=bool)
+        if keep_optimal and expert_access:
+            tau = np.array([i["tau_star"] for i in infos])
+            optimal = (tau[1:] == tau[:-1] - 1) & (tau[:-1] > 0)
+            labels[:-1][optimal] = actions[optimal]
     return Episode(
         depth=np.stack([o["depth"] for o in ep["obs"]]),
         in_hand=np.stack([o["in_hand"] for o in ep["obs"]]),
@@ -231,7 +238,13 @@ class EpisodeStore:
 
     def add(self, ep: dict, terminal: bool) -> int:
         """Store ``ep``; the expert queries it used."""
-        episode = to_episode(ep, terminal, self.online.expert_access, self_imitate=self.online.self_imitation)
+        episode = to_episode(
+            ep,
+            terminal,
+            self.online.expert_access,
+            self_imitate=self.online.self_imitation,
+            keep_optimal=self.online.keep_optimal_actions,
+        )
         if learnable(episode, self.algo.value is not None):
             extra = self.augmenter.copies(episode) if self.copies else []
             for copy_or_original in (episode, *extra):

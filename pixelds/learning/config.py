@@ -120,6 +120,11 @@ class OnlineSection:
     # Successful online episodes become demonstrations (their own actions the labels) for the imitation
     # term: learning from the task's reward alone, which says only which episodes reached the goal.
     self_imitation: bool = False
+    # With the live expert: a visited state whose own action made a shortest plan's progress (tau* fell
+    # by one) keeps that action as its label, the others get the expert's. Several actions are often
+    # optimal (which cube first, which side), and a label that swaps a working action for the expert's
+    # choice pulls the network between plans.
+    keep_optimal_actions: bool = False
     # > 0: a moving average of the weights, updated after every online update with this decay (0.995
     # averages about the last 200), is what acts, is evaluated and is reported; the trained weights go
     # on learning underneath. Averaging the iterates takes out the noise of full-rate steps that knocks
@@ -219,6 +224,10 @@ class TrainConfig:
             raise ConfigError(
                 f"online.self_imitation: algorithm {self.algo.name} has no imitation term to learn "
                 "from successful episodes; pick bc, sdqfd, adet or adet_qstar"
+            )
+        if self.online.keep_optimal_actions and not self.online.expert_access:
+            raise ConfigError(
+                "online.keep_optimal_actions: needs online.expert_access (tau* tells the optimal actions)"
             )
         if self.device not in ("cpu", "cuda", "auto") and not self.device.startswith("cuda:"):
             raise ConfigError(f"device: expected cpu, cuda, cuda:N or auto, got {self.device!r}")
