@@ -153,13 +153,13 @@ def test_expert_effort_picture_takes_a_literature_anchor_and_rejects_a_bad_one(t
     root = Path(__file__).resolve().parents[1]
     script = [sys.executable, str(root / "scripts/studies/plot_expert_effort.py")]
     run = tmp_path / "dagger/demos_10/seed-0"  # one committed run, so that later seeds change nothing here
-    shutil.copytree(root / "results/no_expert/house_building_4_dagger/demos_10/seed-0", run)
+    shutil.copytree(root / "results/no_expert/house_building_4_dagger_picks_only/demos_10/seed-0", run)
     arm = ["--arm", str(tmp_path / "dagger")]
     out = tmp_path / "effort.png"
     ok = subprocess.run([*script, *arm, "--anchor", "ASR", "1000", "2000", "0.91", "--out", str(out)],
                         capture_output=True, text=True)  # fmt: skip
     assert ok.returncode == 0, ok.stderr
-    assert out.stat().st_size > 0 and "| dagger-house_building_4-demos_10 | 1 | 12843 |" in ok.stdout
+    assert out.stat().st_size > 0 and "| dagger-house_building_4-picks_only-demos_10 | 1 | 12843 |" in ok.stdout
     assert "| ASR (published) | | 1000-2000 | 91.0% | | |" in ok.stdout
     bad = subprocess.run([*script, *arm, "--anchor", "ASR", "many", "2000", "0.91", "--out", str(out)],
                          capture_output=True, text=True)  # fmt: skip

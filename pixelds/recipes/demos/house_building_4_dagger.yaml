@@ -1,5 +1,5 @@
 # The live expert for comparison with recipes/no_expert/house_building_4.yaml: the same behaviour-cloning
-# pretraining on 1, 5 or 10 demonstrations (recipes/demos/house_building_4.yaml), the same online budget and
+# pretraining on 1, 5 or 10 demonstrations (place transitions re-laid out too), the same online budget and
 # evaluation schedule, but DAgger online: the network acts and the expert labels every state it visits. How
 # many online episodes (and expert queries) each start needs to reach 90% (results/no_expert/README.md).
 #   pixelds sweep recipes/demos/house_building_4_dagger.yaml threads=1 --parallel 2 --out results/no_expert/house_building_4_dagger
@@ -14,7 +14,7 @@ datasets:
   - path: outputs/datasets/finetune_house_building_4
     generate: {episodes: 50, workers: 2}
     permanent: true
-augment: {copies: 49, per_batch: true, relayout: 0.5}
+augment: {copies: 49, per_batch: true, relayout: 0.5, relayout_places: true}
 pretrain: {updates: 4000, algo: bc, lr: 1.0e-3, warmup: 500, lr_end: 1.0e-5}
 online:
   episodes: 1000

@@ -52,6 +52,7 @@ augment:
   per_batch: true
   per_batch_online: false
   relayout: 0.5
+  relayout_places: true
 pretrain:
   updates: 4000
   algo: bc
@@ -73,7 +74,7 @@ online:
   seed_start: 500000000
   lr_end: 1.0e-05
   self_imitation: false
-  demo_fraction: null
+  ema: 0.0
 eval:
   every: 100
   episodes: 50
@@ -82,7 +83,7 @@ eval:
   valid_episodes: 0
   valid_seed_start: 1500000000
 checkpoint_every: 100
-save_buffer: false
+save_buffer: true
 seeds:
 - 0
 - 1

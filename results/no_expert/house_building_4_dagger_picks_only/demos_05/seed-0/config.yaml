@@ -1,4 +1,4 @@
-name: dagger-house_building_4-demos_01
+name: dagger-house_building_4-picks_only-demos_05
 seed: 0
 device: cpu
 threads: 1
@@ -39,7 +39,7 @@ datasets:
     seed_start: 0
     workers: 2
     keep_failures: false
-  max_episodes: 1
+  max_episodes: 5
   split: train
   permanent: true
 buffer:
@@ -81,7 +81,7 @@ eval:
   valid_episodes: 0
   valid_seed_start: 1500000000
 checkpoint_every: 100
-save_buffer: true
+save_buffer: false
 seeds:
 - 0
 - 1

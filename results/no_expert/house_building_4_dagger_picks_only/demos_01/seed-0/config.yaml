@@ -1,5 +1,5 @@
-name: dagger-house_building_4-demos_05
-seed: 1
+name: dagger-house_building_4-picks_only-demos_01
+seed: 0
 device: cpu
 threads: 1
 task: house_building_4
@@ -39,7 +39,7 @@ datasets:
     seed_start: 0
     workers: 2
     keep_failures: false
-  max_episodes: 5
+  max_episodes: 1
   split: train
   permanent: true
 buffer:
@@ -70,7 +70,7 @@ online:
   eps_end: 0.0
   eps_episodes: 1
   noise_c: 0.1
-  seed_start: 501000000
+  seed_start: 500000000
   lr_end: 1.0e-05
   self_imitation: false
 eval:

@@ -1,4 +1,4 @@
-name: dagger-house_building_4-demos_05
+name: dagger-house_building_4-picks_only-demos_10
 seed: 0
 device: cpu
 threads: 1
@@ -39,7 +39,7 @@ datasets:
     seed_start: 0
     workers: 2
     keep_failures: false
-  max_episodes: 5
+  max_episodes: 10
   split: train
   permanent: true
 buffer:
@@ -73,6 +73,7 @@ online:
   seed_start: 500000000
   lr_end: 1.0e-05
   self_imitation: false
+  demo_fraction: null
 eval:
   every: 100
   episodes: 50
