@@ -1,6 +1,7 @@
 # The live expert for comparison with recipes/no_expert/house_building_4.yaml: the same behaviour-cloning
 # pretraining on 1, 5 or 10 demonstrations (place transitions re-laid out too), the same online budget and
-# evaluation schedule, but DAgger online: the network acts and the expert labels every state it visits. How
+# evaluation schedule, but DAgger online: the network acts and the expert labels every state it visits (a
+# step that lowered tau* by one keeps its own action: the expert would often name another optimal one). How
 # many online episodes (and expert queries) each start needs to reach 90% (results/no_expert/README.md).
 #   pixelds sweep recipes/demos/house_building_4_dagger.yaml threads=1 --parallel 2 --out results/no_expert/house_building_4_dagger
 name: dagger-house_building_4
@@ -23,6 +24,7 @@ online:
   eps_start: 0.0          # DAgger: the learner's own actions; the expert only labels
   eps_end: 0.0
   eps_episodes: 1
+  keep_optimal_actions: true  # a visited state's own action is its label where it lowered tau* by one
   lr_end: 1.0e-5
 eval: {every: 100, episodes: 50, final_episodes: 100}
 checkpoint_every: 100

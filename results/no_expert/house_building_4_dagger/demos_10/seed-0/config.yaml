@@ -74,6 +74,7 @@ online:
   seed_start: 500000000
   lr_end: 1.0e-05
   self_imitation: false
+  keep_optimal_actions: true
   ema: 0.0
 eval:
   every: 100
