@@ -59,25 +59,24 @@ def test_every_shipped_recipe_resolves(path):
     if path.parent.name == "no_expert" or path.stem.endswith("_dagger"):
         # No-expert runs and their DAgger comparison start from the same behaviour cloning.
         assert all(r.config.online.expert_access == (path.parent.name != "no_expert") for r in runs)
-        if path.stem.endswith("_dagger"):
+        if path.stem.endswith("_dagger"):  # its pretraining is the no-expert recipe's, variant for variant
+            no_expert = path.parents[1] / "no_expert" / (path.stem.removesuffix("_dagger") + ".yaml")
             ref = {
                 r.config.name.rsplit("-", 1)[-1]: r.config
-                for r in plan_runs(
-                    load_recipe(path.with_name(path.stem.removesuffix("_dagger") + ".yaml")),
-                    Path("/tmp/never"),
-                )
+                for r in plan_runs(load_recipe(no_expert), Path("/tmp/never"))
             }
+            assert any(r.config.name.rsplit("-", 1)[-1] in ref for r in runs), (
+                f"{path.name} shares no variant"
+            )
             for r in runs:
-                d = ref[r.config.name.rsplit("-", 1)[-1]]
-                assert (r.config.datasets, r.config.network, r.config.augment) == (
-                    d.datasets,
-                    d.network,
-                    d.augment,
-                )
-                assert (
-                    r.config.pretrain.updates == d.pretrain.updates
-                    and r.config.pretrain.lr_end == d.pretrain.lr_end
-                )
+                variant = r.config.name.rsplit("-", 1)[-1]
+                d = ref.get(variant, next(iter(ref.values())))  # demos_01: the dataset differs, not the rest
+                if variant in ref:
+                    assert r.config.datasets == d.datasets
+                assert (r.config.network, r.config.augment) == (d.network, d.augment)
+                pre, ref_pre = r.config.pretrain, d.pretrain
+                assert (pre.algo or r.config.algo.name) == (ref_pre.algo or d.algo.name)
+                assert dataclasses.replace(pre, algo=None) == dataclasses.replace(ref_pre, algo=None)
         return
     if path.parent.name == "demos":  # the curve's last point is the imitation recipe itself
         demos_50 = next(r.config for r in runs if r.config.name.endswith("demos_50"))
