@@ -159,7 +159,8 @@ def test_expert_effort_picture_takes_a_literature_anchor_and_rejects_a_bad_one(t
     ok = subprocess.run([*script, *arm, "--anchor", "ASR", "1000", "2000", "0.91", "--out", str(out)],
                         capture_output=True, text=True)  # fmt: skip
     assert ok.returncode == 0, ok.stderr
-    assert out.stat().st_size > 0 and "| dagger-house_building_4-picks_only-demos_10 | 1 | 12843 |" in ok.stdout
+    assert out.stat().st_size > 0
+    assert "| dagger-house_building_4-picks_only-demos_10 | 1 | 12843 |" in ok.stdout
     assert "| ASR (published) | | 1000-2000 | 91.0% | | |" in ok.stdout
     bad = subprocess.run([*script, *arm, "--anchor", "ASR", "many", "2000", "0.91", "--out", str(out)],
                          capture_output=True, text=True)  # fmt: skip
