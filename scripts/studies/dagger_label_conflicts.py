@@ -37,14 +37,18 @@ def main() -> None:
     parser.add_argument("--checkpoint", help="a folder under RUN/checkpoints (default: the latest)")
     parser.add_argument("--px", type=int, default=3, help="a label farther than this is another action")
     args = parser.parse_args()
-    checkpoints = args.run / "checkpoints"
-    if args.checkpoint is None and not (checkpoints / "LATEST").is_file():
-        raise SystemExit(f"error: {checkpoints}/LATEST not found: is {args.run} a run folder?")
-    name = args.checkpoint or (checkpoints / "LATEST").read_text().strip()
-    buffer = checkpoints / name / "buffer.npz"
-    print(buffer.parent)
-    if not buffer.is_file():
-        raise SystemExit(f"error: {buffer} not found (checkpoints hold the buffer since 64a662e)")
+    from pixelds.errors import PixeldsError
+    from pixelds.learning.run_dir import RunDir
+
+    run = RunDir(args.run)
+    try:  # the newest intact checkpoint, as a resume would take it
+        folder = run.checkpoints / args.checkpoint if args.checkpoint else run.latest_checkpoint(require=())
+    except PixeldsError as e:
+        raise SystemExit(f"error: {e}") from None
+    if folder is None or not (folder / "buffer.npz").is_file():
+        raise SystemExit(f"error: no checkpoint buffer in {folder or run.checkpoints} (kept since 64a662e)")
+    buffer = folder / "buffer.npz"
+    print(folder)
     print(f"{'steps':>6} {'online':>7} {'optimal':>8} {'optimal, label elsewhere':>25}")
     for name, (n, opt, far) in conflicts(buffer, args.px).items():
         print(f"{name:>6} {n:>7} {opt:>8.1%} {far:>25.1%}")
