@@ -3,6 +3,8 @@
 # evaluation schedule, but DAgger online: the network acts and the expert labels every state it visits (a
 # step that lowered tau* by one keeps its own action: the expert would often name another optimal one). How
 # many online episodes (and expert queries) each start needs to reach 90% (results/no_expert/README.md).
+# From one demonstration it gets 1,500 online episodes: the run before keep_optimal_actions was still at 50%
+# after 1,000.
 #   pixelds sweep recipes/demos/house_building_4_dagger.yaml threads=1 --parallel 2 --out results/no_expert/house_building_4_dagger
 name: dagger-house_building_4
 task: house_building_4
@@ -31,4 +33,4 @@ checkpoint_every: 100
 variants:
   - {name: demos_10, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 10}]"]}
   - {name: demos_05, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 5}]"]}
-  - {name: demos_01, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 1}]"]}
+  - {name: demos_01, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 1}]", online.episodes=1500]}
