@@ -167,6 +167,19 @@ def test_expert_effort_picture_takes_a_literature_anchor_and_rejects_a_bad_one(t
     assert bad.returncode == 2 and "--anchor takes LABEL XMIN XMAX SUCCESS" in bad.stderr
 
 
+def test_expert_effort_picture_styles_an_arm_by_its_name_and_colours_it_by_its_count():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts/studies/plot_expert_effort.py"
+    spec = importlib.util.spec_from_file_location("plot_expert_effort", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.label_of("dagger-house_building_4-picks_only-demos_05") == ("dagger picks only", 5)
+    assert script.label_of("no_expert-house_building_4-demos_10") == ("no expert", 10)
+    assert script.label_of("no_expert-block_stacking-no_ema-demos_50") == ("no expert no ema", 50)
+    assert script.label_of("dqn-house_building_2") == ("dqn", None)
+
+
 def test_the_moving_average_steps_towards_the_trained_weights_and_acts_with_them():
     """online.ema: after an update the average is decay * itself + (1 - decay) * the trained weights, and
     its no-grad forward (with cached expanded filters) computes with the new average, not a stale one."""

@@ -2,7 +2,8 @@
 imitation from 1-50 demonstrations (one point per demonstration count, joined: the demonstrations
 curve), fine-tuning without the expert (a vertical run of points: its queries stay its demonstrations)
 and DAgger (every online state labelled: the curve moves right). Writes the picture and prints its
-table (mean over seeds; the final point's 95% Wilson interval over all its test episodes).
+table (mean over seeds; the final point's 95% Wilson interval over all its test episodes). A line's colour
+is its demonstration count and its style its arm, so arms stay apart however many there are.
 
   python scripts/studies/plot_expert_effort.py --imitation results/demos/house_building_4 \\
       --arm results/no_expert/house_building_4 --arm results/no_expert/house_building_4_dagger \\
@@ -13,11 +14,24 @@ table (mean over seeds; the final point's 95% Wilson interval over all its test 
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 
 import numpy as np
 
 from pixelds.learning.plotting import find_runs, group_runs, load_run, query_curve, results_table
+
+COUNT_COLOURS = {1: "tab:purple", 5: "tab:red", 10: "tab:blue", 25: "tab:olive", 50: "tab:green"}
+ARM_STYLES = [("-", "o"), ("--", "s"), (":", "^"), ("-.", "D"), ((0, (5, 1, 1, 1)), "v"), ((0, (1, 3)), "P")]
+
+
+def label_of(name: str) -> tuple[str, int | None]:
+    """'dagger-house_building_4-picks_only-demos_05' -> ('dagger picks_only', 5): the arm and its count."""
+    m = re.search(r"-?demos_(\d+)", name)
+    count = int(m.group(1)) if m else None
+    parts = [p for p in (name[: m.start()] + name[m.end() :] if m else name).split("-") if p]
+    arm = " ".join(p for p in parts if not re.fullmatch(r"(block_stacking|house_building_\d)", p))
+    return arm.replace("_", " "), count
 
 
 def main() -> None:
@@ -62,6 +76,7 @@ def main() -> None:
         points.sort()
         ax.plot([p[0] for p in points], [p[1] for p in points], "o-", color="k", label="pure imitation")
         rows += [(name, x, y, runs) for x, y, name, runs in points]
+    arm_styles: dict[str, tuple] = {}
     for sweep in args.arm:
         for name, runs in group_runs([load_run(r) for r in find_runs([sweep])]).items():
             c = query_curve(runs)
@@ -69,17 +84,21 @@ def main() -> None:
                 continue
             xs, ys = c
             mean = np.mean(ys, axis=0)
-            seeds = f"{len(runs)} seed" + ("s" if len(runs) > 1 else "")
-            line = ax.plot(xs, mean, "o-", ms=3, label=f"{name} ({seeds})")[0]
-            # A run without the expert stands at one x: say where it starts and where it ends.
-            for i, text in ((0, "after pretraining"), (-1, "final")):
-                ax.annotate(text, (xs[i], mean[i]), xytext=(6, -3), textcoords="offset points", fontsize=7,
-                            color=line.get_color())  # fmt: skip
+            arm, count = label_of(name)
+            ls, marker = arm_styles.setdefault(arm, ARM_STYLES[len(arm_styles) % len(ARM_STYLES)])
+            colour = COUNT_COLOURS.get(count, "tab:gray")
+            label = (f"{arm}, from {count}" if count else arm) + f" ({len(runs)} seed" + ("s)" if len(runs) > 1 else ")")
+            ax.plot(xs, mean, ls=ls, marker=marker, ms=3.5, color=colour, label=label)
+            # Start hollow, final filled: a run without the expert stands at one x; only these show its ends.
+            ax.plot(xs[0], mean[0], marker=marker, ms=8, mfc="white", mec=colour, mew=1.5)
+            ax.plot(xs[-1], mean[-1], marker=marker, ms=8, color=colour)
             rows.append((name, xs[-1], mean[-1], runs))
     for label, lo, hi, y in anchors:
         ax.plot([lo, hi], [y, y], "-", color="0.45", lw=2.5, alpha=0.7)
         ax.plot([(lo * hi) ** 0.5], [y], "*", color="0.35", ms=9, label=label)
     ax.set_xscale("log")
+    ax.plot([], [], "o", ms=8, mfc="white", mec="k", label="after pretraining (online episode 0)")
+    ax.plot([], [], "o", ms=8, color="k", label="final")
     ax.set_xlabel("expert queries (states whose expert action or tau* training used)")
     ax.set_ylabel("held-out success")
     ax.set_ylim(-0.02, 1.02)
