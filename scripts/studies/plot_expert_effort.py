@@ -87,7 +87,8 @@ def main() -> None:
             arm, count = label_of(name)
             ls, marker = arm_styles.setdefault(arm, ARM_STYLES[len(arm_styles) % len(ARM_STYLES)])
             colour = COUNT_COLOURS.get(count, "tab:gray")
-            label = (f"{arm}, from {count}" if count else arm) + f" ({len(runs)} seed" + ("s)" if len(runs) > 1 else ")")
+            seeds = f"{len(runs)} seed" + ("s" if len(runs) > 1 else "")
+            label = f"{arm}, from {count} ({seeds})" if count else f"{arm} ({seeds})"
             ax.plot(xs, mean, ls=ls, marker=marker, ms=3.5, color=colour, label=label)
             # Start hollow, final filled: a run without the expert stands at one x; only these show its ends.
             ax.plot(xs[0], mean[0], marker=marker, ms=8, mfc="white", mec=colour, mew=1.5)
