@@ -247,3 +247,20 @@ def test_committed_runs_belong_to_their_variant_whatever_it_was_named_then(tmp_p
         assert run.belongs_to(resolve(data, variant, 1)), variant
         assert not run.belongs_to(resolve(data, variant, 2))
     assert not RunDir(tmp_path / "demos_50").belongs_to(resolve(data, "demos_50_no_relayout", 1))
+
+
+def test_a_command_line_key_that_the_variant_sets_again_is_named():
+    from pixelds.learning.recipes import load_recipe, resolve, shadowed_overrides
+
+    recipe = "recipes/demos/house_building_4_dagger.yaml"
+    mine = "datasets=[{path: outputs/datasets/mine, max_episodes: 3}]"
+    cli = ["online.episodes=1000", mine, "algo.lr=1e-4"]
+    data = load_recipe(recipe, cli)
+
+    def keys(variant):
+        return [n.split(" sets ")[1].split()[0] for n in shadowed_overrides(data, variant, cli)]
+
+    assert keys("demos_01") == ["online.episodes", "datasets"]
+    assert resolve(data, "demos_01", 0).online.episodes == 1500  # the variant's value, as the note says
+    assert keys("demos_10") == ["datasets"]
+    assert keys(None) == []

@@ -63,7 +63,7 @@ def _ray_train(recipe: str, overrides: list[str], variant: str | None, seed: int
 
 
 def run(args: argparse.Namespace) -> int:
-    from pixelds.learning.recipes import load_recipe, plan_runs
+    from pixelds.learning.recipes import load_recipe, plan_runs, shadowed_overrides
 
     data = load_recipe(args.recipe, args.overrides)
     out_root = Path(args.out or Path("runs") / data.get("name", Path(args.recipe).stem))
@@ -74,6 +74,9 @@ def run(args: argparse.Namespace) -> int:
         if unknown:
             raise ValueError(f"unknown variants: {', '.join(sorted(unknown))}")
         runs = [r for r in runs if r.variant in args.variants]
+    for variant in sorted({r.variant for r in runs}):
+        for note in shadowed_overrides(data, variant, args.overrides):
+            print(note, file=sys.stderr)
     # Seed-major: every variant's seed 0 before any seed 1, so a sweep stopped early still compares them all.
     runs.sort(key=lambda r: r.seed)
     # A finished folder made by another config (the recipe changed since) must not pass for this one's result.

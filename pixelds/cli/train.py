@@ -10,6 +10,7 @@ The resolved recipe is saved as RUN/config.yaml; after a kill, rerun the same co
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 
@@ -24,10 +25,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pixelds.learning.recipes import load_recipe, resolve
+    from pixelds.learning.recipes import load_recipe, resolve, shadowed_overrides
     from pixelds.learning.trainer import train
 
-    cfg = resolve(load_recipe(args.recipe, args.overrides), args.variant, args.seed)
+    data = load_recipe(args.recipe, args.overrides)
+    for note in shadowed_overrides(data, args.variant, args.overrides):
+        print(note, file=sys.stderr)
+    cfg = resolve(data, args.variant, args.seed)
     out = Path(args.out or Path("runs") / cfg.name)
     result = train(cfg, out, resume=args.resume, progress=not args.quiet)
     print(

@@ -71,6 +71,23 @@ def load_recipe(path: str | Path, overrides: list[str] | None = None) -> dict:
     return data
 
 
+def shadowed_overrides(data: dict, variant: str | None, overrides: list[str]) -> list[str]:
+    """A note for each command-line key that ``variant``'s own overrides set again: the variant's value
+    wins (overrides apply first, then the variant's), so a user who set one should be told."""
+    match = [v for v in data.get("variants") or [] if v.get("name") == variant]
+    mine = [o.split("=", 1)[0].strip() for o in (match[0].get("overrides") or [] if match else [])]
+
+    def overlaps(a: str, b: str) -> bool:
+        return a == b or a.startswith(b + ".") or b.startswith(a + ".")
+
+    keys = [o.split("=", 1)[0].strip() for o in overrides]
+    return [
+        f"note: variant {variant} sets {k} itself; its value wins over the command line's"
+        for k in keys
+        if any(overlaps(k, m) for m in mine)
+    ]
+
+
 def resolve(data: dict, variant: str | None = None, seed: int | None = None) -> TrainConfig:
     """The TrainConfig of one variant (None: the recipe as written) and seed."""
     data = dict(data)
