@@ -252,7 +252,7 @@ def test_committed_runs_belong_to_their_variant_whatever_it_was_named_then(tmp_p
 def test_a_command_line_key_that_the_variant_sets_again_is_named():
     from pixelds.learning.recipes import load_recipe, resolve, shadowed_overrides
 
-    recipe = "recipes/demos/house_building_4_dagger.yaml"
+    recipe = ROOT / "demos/house_building_4_dagger.yaml"
     mine = "datasets=[{path: outputs/datasets/mine, max_episodes: 3}]"
     cli = ["online.episodes=1000", mine, "algo.lr=1e-4"]
     data = load_recipe(recipe, cli)

@@ -71,11 +71,16 @@ def load_recipe(path: str | Path, overrides: list[str] | None = None) -> dict:
     return data
 
 
+def _variant(data: dict, name: str | None) -> dict | None:
+    """The recipe's variant called ``name`` (None where it has none by that name)."""
+    return next((v for v in data.get("variants") or [] if v.get("name") == name), None)
+
+
 def shadowed_overrides(data: dict, variant: str | None, overrides: list[str]) -> list[str]:
     """A note for each command-line key that ``variant``'s own overrides set again: the variant's value
     wins (overrides apply first, then the variant's), so a user who set one should be told."""
-    match = [v for v in data.get("variants") or [] if v.get("name") == variant]
-    mine = [o.split("=", 1)[0].strip() for o in (match[0].get("overrides") or [] if match else [])]
+    found = _variant(data, variant)
+    mine = [o.split("=", 1)[0].strip() for o in (found.get("overrides") or [] if found else [])]
 
     def overlaps(a: str, b: str) -> bool:
         return a == b or a.startswith(b + ".") or b.startswith(a + ".")
@@ -91,13 +96,12 @@ def shadowed_overrides(data: dict, variant: str | None, overrides: list[str]) ->
 def resolve(data: dict, variant: str | None = None, seed: int | None = None) -> TrainConfig:
     """The TrainConfig of one variant (None: the recipe as written) and seed."""
     data = dict(data)
-    variants = data.get("variants") or []
     if variant is not None:
-        match = [v for v in variants if v.get("name") == variant]
-        if not match:
-            names = ", ".join(v.get("name", "?") for v in variants) or "none"
+        found = _variant(data, variant)
+        if found is None:
+            names = ", ".join(v.get("name", "?") for v in data.get("variants") or []) or "none"
             raise ConfigError(f"variant {variant!r} is not in the recipe; variants: {names}")
-        data = apply_overrides(data, list(match[0].get("overrides", [])))
+        data = apply_overrides(data, list(found.get("overrides", [])))
         data["name"] = f"{data.get('name', 'run')}-{variant}"
     if seed is not None:
         data["seed"] = seed

@@ -20,17 +20,18 @@ from pathlib import Path
 import numpy as np
 
 from pixelds.learning.plotting import find_runs, group_runs, load_run, query_curve, results_table
+from pixelds.tasks.catalog import TASKS
 
 COUNT_COLOURS = {1: "tab:purple", 5: "tab:red", 10: "tab:blue", 25: "tab:olive", 50: "tab:green"}
 ARM_STYLES = [("-", "o"), ("--", "s"), (":", "^"), ("-.", "D"), ((0, (5, 1, 1, 1)), "v"), ((0, (1, 3)), "P")]
 
 
 def label_of(name: str) -> tuple[str, int | None]:
-    """'dagger-house_building_4-picks_only-demos_05' -> ('dagger picks_only', 5): the arm and its count."""
+    """'dagger-house_building_4-picks_only-demos_05' -> ('dagger picks only', 5): the arm and its count."""
     m = re.search(r"-?demos_(\d+)", name)
     count = int(m.group(1)) if m else None
     parts = [p for p in (name[: m.start()] + name[m.end() :] if m else name).split("-") if p]
-    arm = " ".join(p for p in parts if not re.fullmatch(r"(block_stacking|house_building_\d)", p))
+    arm = " ".join(p for p in parts if p not in TASKS)
     return arm.replace("_", " "), count
 
 
