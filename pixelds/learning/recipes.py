@@ -79,16 +79,18 @@ def _variant(data: dict, name: str | None) -> dict | None:
 def shadowed_overrides(data: dict, variant: str | None, overrides: list[str]) -> list[str]:
     """A note for each command-line key that ``variant``'s own overrides set again: the variant's value
     wins (overrides apply first, then the variant's), so a user who set one should be told."""
-    found = _variant(data, variant)
-    mine = [o.split("=", 1)[0].strip() for o in (found.get("overrides") or [] if found else [])]
+    found = _variant(data, variant) or {}
+
+    def key(override: str) -> str:
+        return override.split("=", 1)[0].strip()
 
     def overlaps(a: str, b: str) -> bool:
         return a == b or a.startswith(b + ".") or b.startswith(a + ".")
 
-    keys = [o.split("=", 1)[0].strip() for o in overrides]
+    mine = [key(o) for o in found.get("overrides") or []]
     return [
         f"note: variant {variant} sets {k} itself; its value wins over the command line's"
-        for k in keys
+        for k in map(key, overrides)
         if any(overlaps(k, m) for m in mine)
     ]
 
