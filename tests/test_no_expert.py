@@ -176,6 +176,7 @@ def test_expert_effort_picture_styles_an_arm_by_its_name_and_colours_it_by_its_c
     spec.loader.exec_module(script)
     assert script.label_of("dagger-house_building_4-picks_only-demos_05") == ("dagger picks only", 5)
     assert script.label_of("no_expert-house_building_4-demos_10") == ("no expert", 10)
+    assert script.label_of("no_expert-house_building_4-demos_05_long") == ("no expert long", 5)
     assert script.label_of("no_expert-block_stacking-no_ema-demos_50") == ("no expert no ema", 50)
     assert script.label_of("dqn-house_building_2") == ("dqn", None)
 

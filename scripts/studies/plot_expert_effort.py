@@ -27,10 +27,13 @@ ARM_STYLES = [("-", "o"), ("--", "s"), (":", "^"), ("-.", "D"), ((0, (5, 1, 1, 1
 
 
 def label_of(name: str) -> tuple[str, int | None]:
-    """'dagger-house_building_4-picks_only-demos_05' -> ('dagger picks only', 5): the arm and its count."""
-    m = re.search(r"-?demos_(\d+)", name)
+    """'dagger-house_building_4-picks_only-demos_05' -> ('dagger picks only', 5): the arm and its count; a
+    variant's suffix joins the arm ('no_expert-house_building_4-demos_05_long' -> ('no expert long', 5))."""
+    m = re.search(r"-?demos_(\d+)(?:_([a-z0-9_]+))?", name)
     count = int(m.group(1)) if m else None
     parts = [p for p in (name[: m.start()] + name[m.end() :] if m else name).split("-") if p]
+    if m and m.group(2):
+        parts.append(m.group(2))
     arm = " ".join(p for p in parts if p not in TASKS)
     return arm.replace("_", " "), count
 
