@@ -37,6 +37,6 @@ checkpoint_every: 100
 variants:
   - {name: demos_50, overrides: []}
   - {name: demos_10, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 10}]"]}
-  - {name: demos_05, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 5}]"]}
+  - {name: demos_05, overrides: [&demos_05 "datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 5}]"]}
   # The issue's 1,500-episode budget from 5, both schedules stretched to it.
-  - {name: demos_05_long, overrides: ["datasets=[{path: outputs/datasets/finetune_house_building_4, generate: {episodes: 50, workers: 2}, permanent: true, max_episodes: 5}]", online.episodes=1500, online.eps_episodes=1500]}
+  - {name: demos_05_long, overrides: [*demos_05, online.episodes=1500, online.eps_episodes=1500]}
