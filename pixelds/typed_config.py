@@ -4,7 +4,8 @@
 ``list[X]``, ``dict``, ``int``/``float``/``bool``/``str``) and raises :class:`ConfigError` naming the
 full key path (``online.episodes: expected int, got 'many'``). A dataclass that picks its own class
 from the data (the network configs, by ``arch``) provides ``from_section(data, path)`` and
-``to_section()``, which are used instead. ``apply_overrides`` applies dotted
+``to_section()``, which are used instead. A field made with :func:`bounded` also has its number checked
+against its bounds (``online.episodes: must be >= 0, got -5``). ``apply_overrides`` applies dotted
 ``key.path=value`` strings (values parsed as YAML) to a plain dict before it is typed.
 """
 
@@ -23,6 +24,34 @@ from pixelds.errors import PixeldsError
 
 class ConfigError(PixeldsError, ValueError):
     pass
+
+
+def bounded(
+    default: Any,
+    *,
+    ge: float | None = None,
+    gt: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+) -> Any:
+    """A dataclass field whose number (when not None) :func:`from_dict` checks: >= ge, > gt, <= le, < lt."""
+    bounds = {k: v for k, v in (("ge", ge), ("gt", gt), ("le", le), ("lt", lt)) if v is not None}
+    return dataclasses.field(default=default, metadata={"bounds": bounds})
+
+
+_BOUND_OPS = {
+    "ge": (">=", lambda v, b: v >= b),
+    "gt": (">", lambda v, b: v > b),
+    "le": ("<=", lambda v, b: v <= b),
+    "lt": ("<", lambda v, b: v < b),
+}
+
+
+def _check_bounds(value: Any, bounds: dict, path: str) -> None:
+    if value is None or all(_BOUND_OPS[op][1](value, bound) for op, bound in bounds.items()):
+        return
+    want = " and ".join(f"{_BOUND_OPS[op][0]} {bound:,}" for op, bound in bounds.items())
+    raise ConfigError(f"{path}: must be {want}, got {value!r}")
 
 
 def _type_name(tp: Any) -> str:
@@ -98,6 +127,7 @@ def from_dict(cls: type, data: Any, path: str = "") -> Any:
     for name, f in fields.items():
         if name in data:
             kwargs[name] = _convert(data[name], hints[name], _join(path, name))
+            _check_bounds(kwargs[name], f.metadata.get("bounds", {}), _join(path, name))
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(f"{_join(path, name)}: required key is missing")
     try:

@@ -112,6 +112,28 @@ def test_wrong_type_names_its_path(tmp_path):
         load_recipe(_write(tmp_path, {"network": {"arch": "resnet"}}))
 
 
+def test_out_of_range_values_are_refused_when_the_recipe_loads():
+    # Refused before a run folder, a dataset or an update exists, not at the evaluation hours later.
+    for override, message in [
+        ("online.episodes=-5", r"^online\.episodes: must be >= 0, got -5$"),
+        ("threads=0", r"^threads: must be >= 1, got 0$"),
+        ("algo.gamma=2", r"^algo\.gamma: must be >= 0 and <= 1, got 2\.0$"),
+        ("algo.lr=0", r"^algo\.lr: must be > 0, got 0\.0$"),
+        ("online.ema=1", r"^online\.ema: must be >= 0 and < 1, got 1\.0$"),
+        ("eval.seed_start=5", r"^eval\.seed_start: must be >= 1,000,000,000 and < 2,147,483,647, got 5$"),
+        ("datasets=[{path: x, max_episodes: 0}]", r"^datasets\[0\]\.max_episodes: must be >= 1, got 0$"),
+    ]:
+        with pytest.raises(ConfigError, match=message):
+            load_recipe(ROOT / "quickstart.yaml", [override])
+    # An optional number left unset is not a bound's business; the edges themselves are allowed.
+    cfg = resolve(
+        load_recipe(
+            ROOT / "quickstart.yaml", ["algo.batch_size=null", "online.eps_start=1", "eval.final_episodes=0"]
+        )
+    )
+    assert cfg.algo.batch_size is None and cfg.online.eps_start == 1.0 and cfg.eval.final_episodes == 0
+
+
 def test_overrides_variants_and_seeds(tmp_path):
     data = load_recipe(ROOT / "quickstart.yaml", ["algo.lr=1e-4", "online.episodes=7"])
     cfg = resolve(data, seed=2)

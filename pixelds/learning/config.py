@@ -13,16 +13,16 @@ from pixelds.env.action_space import ActionSpace
 from pixelds.env.config import EnvConfig
 from pixelds.env.seeds import EVAL_SEED_START, ONLINE_SEED_START, SEED_LIMIT, SELECTION_SEED_START
 from pixelds.learning.networks import NetworkConfig, UNetConfig
-from pixelds.typed_config import ConfigError
+from pixelds.typed_config import ConfigError, bounded
 
 
 @dataclass(frozen=True)
 class GenerateSection:
     """How to make a dataset that does not exist yet (``pixelds generate`` options)."""
 
-    episodes: int = 50
-    seed_start: int = 0
-    workers: int = 2
+    episodes: int = bounded(50, ge=1)
+    seed_start: int = bounded(0, ge=0)
+    workers: int = bounded(2, ge=1)
     keep_failures: bool = False
 
 
@@ -32,7 +32,7 @@ class DatasetSection:
 
     path: str = ""
     generate: GenerateSection | None = None
-    max_episodes: int | None = None  # use at most this many of the split's episodes
+    max_episodes: int | None = bounded(None, ge=1)  # use at most this many of the split's episodes
     # Which of the dataset's episodes to pre-fill from: its train split, or all of them (its valid split is
     # for scoring imitation on unseen expert states; a run scored on held-out seeds can learn from it).
     split: str = "train"
@@ -42,25 +42,31 @@ class DatasetSection:
 @dataclass(frozen=True)
 class AlgoSection:
     name: str = "adet_qstar"
-    lr: float = 5e-6
-    gamma: float = 0.5
-    batch_size: int | None = None  # None: 32 for DQN variants, 16 for the others (thesis)
-    target_update: int = 100  # updates between target-network syncs
-    ce_weight: float = 0.1  # ADET w: weight of the imitation term
-    temperature: float | None = None  # cross-entropy softmax temperature (None: the algorithm's own)
-    margin: float = 0.1  # DQfD / SDQfD margin
-    expert_fraction: float | None = None  # share of expert transitions per batch (None: the algorithm's)
-    grad_clip: float = 10.0
+    lr: float = bounded(5e-6, gt=0)
+    gamma: float = bounded(0.5, ge=0, le=1)
+    batch_size: int | None = bounded(None, ge=1)  # None: 32 for DQN variants, 16 for the others (thesis)
+    target_update: int = bounded(100, ge=1)  # updates between target-network syncs
+    ce_weight: float = bounded(0.1, ge=0)  # ADET w: weight of the imitation term
+    temperature: float | None = bounded(
+        None, gt=0
+    )  # cross-entropy softmax temperature (None: the algorithm's own)
+    margin: float = bounded(0.1, ge=0)  # DQfD / SDQfD margin
+    expert_fraction: float | None = bounded(
+        None, ge=0, le=1
+    )  # share of expert transitions per batch (None: the algorithm's)
+    grad_clip: float = bounded(10.0, ge=0)  # 0: no clipping
     # Weight of the stage head's tau* regression (needs network.stage_head), added to every update's loss.
-    stage_weight: float = 0.0
+    stage_weight: float = bounded(0.0, ge=0)
 
 
 @dataclass(frozen=True)
 class AugmentSection:
     """SE(2) copies of episodes (pixelds/learning/augment.py): scene rotated by k * pi / R and shifted."""
 
-    copies: int = 0  # transformed copies per demonstration episode (the published default is 9)
-    max_shift: int = 10  # largest shift in pixels along each axis
+    copies: int = bounded(
+        0, ge=0
+    )  # transformed copies per demonstration episode (the published default is 9)
+    max_shift: int = bounded(10, ge=0)  # largest shift in pixels along each axis
     online: bool = False  # also store copies of every online episode
     # Move every sampled transition by a fresh random transform at every update (state and next state
     # together), on top of any stored copies: each update sees new scenes at no memory cost.
@@ -71,52 +77,53 @@ class AugmentSection:
     # Probability that a sampled pick transition has its free objects (in no relation, away from the
     # actions) moved elsewhere on the table, before any transform (pixelds/learning/relayout.py): new
     # layouts with the same tau*, where the expert's pick still makes progress. 0: off.
-    relayout: float = 0.0
+    relayout: float = bounded(0.0, ge=0, le=1)
     # Also place transitions whose in-hand image shows the held object alone, with the same probability.
     relayout_places: bool = False
 
 
 @dataclass(frozen=True)
 class BufferSection:
-    capacity: int = 100_000
+    capacity: int = bounded(100_000, ge=1)
     prioritized: bool = False
 
 
 @dataclass(frozen=True)
 class PretrainSection:
-    updates: int = 0  # offline updates on the pre-filled buffer before any online episode
+    updates: int = bounded(0, ge=0)  # offline updates on the pre-filled buffer before any online episode
     algo: str | None = None  # None: the main algorithm; e.g. "bc" for behaviour-cloning pretraining
-    lr: float | None = None
+    lr: float | None = bounded(None, gt=0)
     # Offline updates between checkpoints (0: only at the end). Thesis-scale pretraining is thousands of
     # updates; a kill loses at most this many. Cheap: the buffer compresses to about 250 bytes a stored state.
-    checkpoint_every: int = 200
+    checkpoint_every: int = bounded(200, ge=0)
     # Learning rate ramped linearly from lr / warmup to lr over the first ``warmup`` updates: early Adam
     # steps at the full rate, on second-moment estimates from a few batches, can blow a fresh Q map up.
-    warmup: int = 0
+    warmup: int = bounded(0, ge=0)
     # Learning rate annealed linearly from its warmed-up value at update ``warmup`` toward this, reached
     # after the last update (None: held). Behaviour cloning at a constant rate ends on a noisier arg-max.
-    lr_end: float | None = None
+    lr_end: float | None = bounded(None, ge=0)
     # > 0 (with eval.valid_episodes): score the network on the selection seeds every this many updates and
     # after the last, and report the best. It pays only where networks differ by more than the selection
     # seeds' noise, not once behaviour cloning has converged.
-    select_every: int = 0
+    select_every: int = bounded(0, ge=0)
 
 
 @dataclass(frozen=True)
 class OnlineSection:
-    episodes: int = 0
-    workers: int = 1  # simulator processes collecting in parallel (the thesis used 5)
-    updates_per_step: float = 1.0  # gradient updates per environment step
+    episodes: int = bounded(0, ge=0)
+    workers: int = bounded(1, ge=0)  # simulator processes collecting in parallel (thesis: 5; 0: in this one)
+    updates_per_step: float = bounded(1.0, ge=0)  # gradient updates per environment step
     expert_access: bool = True  # live expert (actions, tau*) for guidance, labels and Q* targets
     exploration: str = "auto"  # auto (the algorithm's), noise, sample, guided or none
-    eps_start: float = 0.5
-    eps_end: float = 0.0
-    eps_episodes: int = 10_000
-    noise_c: float = 0.1  # Gaussian exploration noise N(0, (c * eps)^2) on the Q map
-    seed_start: int = ONLINE_SEED_START  # first training-episode seed (past any dataset's seeds)
+    eps_start: float = bounded(0.5, ge=0, le=1)
+    eps_end: float = bounded(0.0, ge=0, le=1)
+    eps_episodes: int = bounded(10_000, ge=0)
+    noise_c: float = bounded(0.1, ge=0)  # Gaussian exploration noise N(0, (c * eps)^2) on the Q map
+    # First training-episode seed (past any dataset's seeds, below the held-out ones).
+    seed_start: int = bounded(ONLINE_SEED_START, ge=0, lt=EVAL_SEED_START)
     # Learning rate annealed linearly from algo.lr at online episode 0 to this at the last (None: held at
     # algo.lr). Late online updates at the full rate keep moving a good network's arg-max.
-    lr_end: float | None = None
+    lr_end: float | None = bounded(None, ge=0)
     # Successful online episodes become demonstrations (their own actions the labels) for the imitation
     # term: learning from the task's reward alone, which says only which episodes reached the goal.
     self_imitation: bool = False
@@ -129,18 +136,19 @@ class OnlineSection:
     # averages about the last 200), is what acts, is evaluated and is reported; the trained weights go
     # on learning underneath. Averaging the iterates takes out the noise of full-rate steps that knocks
     # a behaviour-cloning network (annealed to a low rate) off its minimum early online.
-    ema: float = 0.0
+    ema: float = bounded(0.0, ge=0, lt=1)
 
 
 @dataclass(frozen=True)
 class EvalSection:
-    every: int = 0  # evaluate every this many online episodes (0: only at the end)
-    episodes: int = 20
-    final_episodes: int = 100
-    seed_start: int = EVAL_SEED_START
+    every: int = bounded(0, ge=0)  # evaluate every this many online episodes (0: only at the end)
+    episodes: int = bounded(20, ge=1)
+    final_episodes: int = bounded(100, ge=0)  # 0: no final test
+    # Held-out test seeds, never a dataset's or a training episode's.
+    seed_start: int = bounded(EVAL_SEED_START, ge=EVAL_SEED_START, lt=SEED_LIMIT)
     # > 0: at every evaluation also score the network on this many selection seeds, keep the best one,
     # and report (and test on seed_start...) that network instead of the last (the last is reported too).
-    valid_episodes: int = 0
+    valid_episodes: int = bounded(0, ge=0)
     valid_seed_start: int = SELECTION_SEED_START
 
 
@@ -155,9 +163,11 @@ class VariantSection:
 @dataclass(frozen=True)
 class TrainConfig:
     name: str = "run"
-    seed: int = 0
+    seed: int = bounded(0, ge=0)
     device: str = "cpu"
-    threads: int | None = None  # torch CPU threads (None: torch's default; sweeps set 1 per parallel run)
+    threads: int | None = bounded(
+        None, ge=1
+    )  # torch CPU threads (None: torch's default; sweeps set 1 per parallel run)
     task: str = "block_stacking"
     env: EnvConfig = field(default_factory=EnvConfig)
     # The network's action space (pixels, rotations, in-hand size) is the env's, filled in here.
@@ -172,7 +182,7 @@ class TrainConfig:
     pretrain: PretrainSection = field(default_factory=PretrainSection)
     online: OnlineSection = field(default_factory=OnlineSection)
     eval: EvalSection = field(default_factory=EvalSection)
-    checkpoint_every: int = 100  # online episodes between checkpoints
+    checkpoint_every: int = bounded(100, ge=0)  # online episodes between checkpoints
     # The replay buffer's written slots in checkpoints too, so a resume keeps the online transitions (a
     # no-expert or DAgger run learns from them); false: smaller checkpoints, a resume restarts the buffer.
     save_buffer: bool = True
@@ -194,30 +204,12 @@ class TrainConfig:
         for key, name in (("algo.name", self.algo.name), ("pretrain.algo", self.pretrain.algo)):
             if name is not None and name not in ALGORITHMS:
                 raise ConfigError(f"{key}: unknown algorithm {name!r}; valid: {', '.join(ALGORITHMS)}")
-        if self.algo.temperature is not None and not self.algo.temperature > 0:
-            raise ConfigError("algo.temperature: must be > 0 (or null for the algorithm's own)")
-        if self.algo.stage_weight < 0:
-            raise ConfigError("algo.stage_weight: must be >= 0")
         if self.algo.stage_weight > 0 and not getattr(net, "stage_head", False):
             raise ConfigError("algo.stage_weight: needs network.stage_head: true (an equi_unet head)")
-        if self.pretrain.checkpoint_every < 0:
-            raise ConfigError("pretrain.checkpoint_every: must be >= 0 (0: checkpoint only at the end)")
-        if self.pretrain.warmup < 0:
-            raise ConfigError("pretrain.warmup: must be >= 0 (0: no warm-up)")
-        if self.augment.copies < 0 or self.augment.max_shift < 0:
-            raise ConfigError("augment: copies and max_shift must be >= 0")
-        if not 0.0 <= self.augment.relayout <= 1.0:
-            raise ConfigError("augment.relayout: must be a probability in [0, 1] (0: off)")
-        if self.pretrain.lr_end is not None and self.pretrain.lr_end < 0:
-            raise ConfigError("pretrain.lr_end: must be >= 0 (or null to hold the pretraining rate)")
         if self.pretrain.lr_end is not None and 0 < self.pretrain.updates <= self.pretrain.warmup:
             raise ConfigError(
                 "pretrain.lr_end: needs pretrain.updates > pretrain.warmup (no updates to anneal)"
             )
-        if self.online.lr_end is not None and self.online.lr_end < 0:
-            raise ConfigError("online.lr_end: must be >= 0 (or null to hold algo.lr)")
-        if not 0.0 <= self.online.ema < 1.0:
-            raise ConfigError("online.ema: must be in [0, 1) (0: act with the trained weights themselves)")
         if self.online.exploration not in ("auto", "noise", "sample", "guided", "none"):
             raise ConfigError("online.exploration: must be auto, noise, sample, guided or none")
         if self.online.self_imitation and ALGORITHMS[self.algo.name].imitation is None:
@@ -238,8 +230,8 @@ class TrainConfig:
                 raise ConfigError(f"datasets[{i}].split: must be train or all, got {ds.split!r}")
         ev = self.eval
         pre = self.pretrain
-        if pre.select_every < 0:
-            raise ConfigError("pretrain.select_every: must be >= 0")
+        if ev.seed_start + max(ev.episodes, ev.final_episodes) > SEED_LIMIT:
+            raise ConfigError(f"eval.seed_start: the test seeds must stay below {SEED_LIMIT:,}")
         if pre.select_every > 0 and (ev.valid_episodes <= 0 or pre.updates <= 0):
             raise ConfigError(
                 "pretrain.select_every: needs eval.valid_episodes > 0 (the selection seeds) and "
