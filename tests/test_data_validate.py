@@ -94,6 +94,9 @@ def test_cli_exit_code_and_report(dataset, copy, capsys):
     assert main(["validate", str(dataset)]) == 0
     out = capsys.readouterr().out
     assert out.count("PASS") == len(CHECKS) and "OK: all 8 checks passed" in out
+    # The load skipped on request leaves the verdict to the other checks.
+    assert main(["validate", str(dataset), "--no-load"]) == 0
+    assert "OK: 7 of 8 checks passed, 1 skipped (loadability)" in capsys.readouterr().out
     (copy / "meta/info.json").unlink()
     assert main(["validate", str(copy), "--no-load"]) == 1
     out = capsys.readouterr().out

@@ -116,3 +116,6 @@ def test_eval_of_a_hub_id_writes_here_by_default(tmp_path, monkeypatch):
     assert output_path("you/hb2", None, what, None) == tmp_path / f"eval_you--hb2_{what}.json"
     assert output_path("you/hb2", "v1", what, None) == tmp_path / f"eval_you--hb2@v1_{what}.json"
     assert output_path("you/hb2", None, what, "a/b.json") == Path("a/b.json")
+    # A folder that does not exist yet, named as one (a trailing slash), gets the default name inside.
+    assert output_path("you/hb2", None, what, "new/") == Path("new") / f"eval_you--hb2_{what}.json"
+    assert not (tmp_path / "new").exists()  # made only when the result is written

@@ -286,3 +286,14 @@ def test_a_command_line_key_that_the_variant_sets_again_is_named():
     assert resolve(data, "demos_01", 0).online.episodes == 1500  # the variant's value, as the note says
     assert keys("demos_10") == ["datasets"]
     assert keys(None) == []
+
+
+def test_sweep_refuses_an_empty_plan_and_names_the_variants(tmp_path, capsys):
+    from pixelds.cli.main import main
+
+    for flag in ("--seeds", "--parallel"):
+        assert main(["sweep", "quickstart", flag, "0", "--out", str(tmp_path / "s")]) == 1
+        assert f"{flag} must be at least 1, got 0" in capsys.readouterr().err
+    assert main(["sweep", "no_expert/block_stacking", "--variants", "nope", "--out", str(tmp_path / "s")]) == 1
+    assert "unknown variants: nope; the recipe has: demos_10, demos_50" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()

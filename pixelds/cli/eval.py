@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 from pathlib import Path
 
@@ -166,14 +167,15 @@ def output_path(source: str, revision: str | None, what: str, out: str | None) -
     """Where ``pixelds eval SOURCE`` writes its JSON; ``what`` names the evaluation (task and seeds, or
     offline dataset and split).
 
-    ``out``, when given, is the file (or a folder to put the default name in). Otherwise: inside the
+    ``out``, when given, is the file (or a folder to put the default name in: one that exists, or a
+    name ending in ``/``). Otherwise: inside the
     run folder that ``source`` is or lies in, ``eval_[CHECKPOINT_]WHAT.json``; for a Hub id or a
     folder outside any run, ``./eval_NAME_WHAT.json`` in the current folder (NAME: the folder's name,
     or the id with ``/`` as ``--``).
     """
     if out is not None:
         path = Path(out).expanduser()
-        if not path.is_dir():
+        if not (path.is_dir() or out.endswith(("/", os.sep))):
             return path
         folder = path
     else:

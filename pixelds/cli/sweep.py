@@ -65,6 +65,9 @@ def _ray_train(recipe: str, overrides: list[str], variant: str | None, seed: int
 def run(args: argparse.Namespace) -> int:
     from pixelds.learning.recipes import load_recipe, plan_runs, shadowed_overrides
 
+    for flag, value in (("--seeds", args.seeds), ("--parallel", args.parallel)):
+        if value is not None and value < 1:
+            raise ValueError(f"{flag} must be at least 1, got {value}")
     data = load_recipe(args.recipe, args.overrides)
     out_root = Path(args.out or Path("runs") / data.get("name", Path(args.recipe).stem))
     seeds = list(range(args.seeds)) if args.seeds is not None else None
@@ -72,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     if args.variants is not None:
         unknown = set(args.variants) - {r.variant for r in runs}
         if unknown:
-            raise ValueError(f"unknown variants: {', '.join(sorted(unknown))}")
+            known = ", ".join(sorted({r.variant for r in runs if r.variant})) or "none"
+            raise ValueError(f"unknown variants: {', '.join(sorted(unknown))}; the recipe has: {known}")
         runs = [r for r in runs if r.variant in args.variants]
     for variant in sorted({r.variant for r in runs}):
         for note in shadowed_overrides(data, variant, args.overrides):

@@ -16,7 +16,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-load",
         action="store_true",
-        help="skip the stock LeRobotDataset load (the slowest check); it then counts as skipped",
+        help="skip the stock LeRobotDataset load (the slowest check); the others decide",
     )
     p.add_argument("--repo-id", default=None, help="repo id to open the dataset with (default: local/TASK)")
     p.add_argument("--json", action="store_true", help="print the report as JSON instead of text")

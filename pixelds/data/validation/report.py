@@ -49,7 +49,9 @@ class ValidationReport:
 
     @property
     def ok(self) -> bool:
-        return bool(self.checks) and all(c.ok for c in self.checks)
+        # A check skipped because one it builds on failed comes with that failure (reported, or unreported
+        # under ``only``, when nothing passes); one skipped on request (``--no-load``) does not count.
+        return not self.failed and any(c.ok for c in self.checks)
 
     @property
     def failed(self) -> list[Check]:
@@ -73,8 +75,11 @@ class ValidationReport:
             if self.episodes is not None and self.frames is not None
             else ""
         )
-        if self.ok:
+        if self.ok and not self.skipped:
             return f"OK: all {n} checks passed{what}"
+        if self.ok:
+            names = ", ".join(c.name for c in self.skipped)
+            return f"OK: {passed} of {n} checks passed, {len(self.skipped)} skipped ({names}){what}"
         return (
             f"INVALID: {len(self.failed)} failed, {len(self.skipped)} skipped, {passed} of {n} passed{what}"
         )
