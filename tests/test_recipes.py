@@ -294,6 +294,8 @@ def test_sweep_refuses_an_empty_plan_and_names_the_variants(tmp_path, capsys):
     for flag in ("--seeds", "--parallel"):
         assert main(["sweep", "quickstart", flag, "0", "--out", str(tmp_path / "s")]) == 1
         assert f"{flag} must be at least 1, got 0" in capsys.readouterr().err
-    assert main(["sweep", "no_expert/block_stacking", "--variants", "nope", "--out", str(tmp_path / "s")]) == 1
+    assert (
+        main(["sweep", "no_expert/block_stacking", "--variants", "nope", "--out", str(tmp_path / "s")]) == 1
+    )
     assert "unknown variants: nope; the recipe has: demos_10, demos_50" in capsys.readouterr().err
     assert not (tmp_path / "s").exists()
