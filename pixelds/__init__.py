@@ -7,7 +7,7 @@ the ids ``pixelds/BlockStacking-v0`` ... ``pixelds/HouseBuilding4-v0`` for ``gym
 
 from pixelds.env.registration import ENV_IDS, make, register_envs
 
-__version__ = "0.1.0"
+__version__ = "0.2.0.dev0"
 __all__ = ["ENV_IDS", "__version__", "load_policy", "make"]
 
 

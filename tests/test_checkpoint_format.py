@@ -42,7 +42,7 @@ def test_a_checkpoint_of_an_older_format_is_refused_naming_the_release_that_read
     _edit(saved, lambda meta: meta.update(format_version=version))
     with pytest.raises(ValueError, match=f"checkpoint format {version}, written by pixelds 0.1.0") as err:
         load_network(saved)
-    assert "git tag v0.1.0 reads" in str(err.value) and "\n" not in str(err.value)
+    assert "git checkout v0.1.0 (commit f4cf866) reads" in str(err.value) and "\n" not in str(err.value)
 
 
 def test_a_network_config_that_lacks_a_field_is_refused_not_filled_in(saved):

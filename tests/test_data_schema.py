@@ -44,7 +44,7 @@ def refusal(root: Path) -> str:
     return (
         f"{root}: dataset format pixelds-dataset/1 (schema 1, written by pixelds 0.1.0 or earlier); this "
         "pixelds reads pixelds-dataset/2: regenerate it with pixelds generate (the same seeds give the "
-        "same content digests) or read it with git tag v0.1.0"
+        "same content digests) or read it after git checkout v0.1.0 (commit f4cf866)"
     )
 
 

@@ -12,11 +12,12 @@ from pixelds.data.features import lerobot_features
 from pixelds.env.config import EnvConfig
 from pixelds.env.seeds import seed_ranges, split_of, split_rule
 from pixelds.errors import PixeldsError
+from pixelds.releases import checkout_hint
 from pixelds.tasks.catalog import get_task
 
 FORMAT = "pixelds-dataset/2"  # the one storage pixelds writes and reads: pictures as depth-map images
-# Formats pixelds once wrote, with how to get at their content: the git tag that still reads them.
-OLD_FORMATS = {"pixelds-dataset/1": ("schema 1, written by pixelds 0.1.0 or earlier", "v0.1.0")}
+# Formats pixelds once wrote, with how to get at their content: the last release that reads them.
+OLD_FORMATS = {"pixelds-dataset/1": ("schema 1, written by pixelds 0.1.0 or earlier", "0.1.0")}
 
 
 def format_error(meta: dict, where: str | Path) -> str | None:
@@ -26,10 +27,11 @@ def format_error(meta: dict, where: str | Path) -> str | None:
     if fmt == FORMAT:
         return None
     if fmt in OLD_FORMATS:
-        what, tag = OLD_FORMATS[fmt]
+        what, release = OLD_FORMATS[fmt]
         return (
             f"{where}: dataset format {fmt} ({what}); this pixelds reads {FORMAT}: regenerate it with "
-            f"pixelds generate (the same seeds give the same content digests) or read it with git tag {tag}"
+            f"pixelds generate (the same seeds give the same content digests) or read it after "
+            f"{checkout_hint(release)}"
         )
     return f"{where}: dataset format {fmt!r} is not one pixelds writes; this pixelds reads {FORMAT}"
 

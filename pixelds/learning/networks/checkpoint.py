@@ -18,14 +18,16 @@ from typing import Any
 import torch
 from safetensors.torch import load_file, save_file
 
+from pixelds.releases import checkout_hint
+
 from .base import PixelQNetwork
 from .config import NetworkConfig
 from .factory import build_network
 
 FORMAT = "pixelds.qnetwork"
 FORMAT_VERSION = 3
-# Versions an older pixelds wrote, and the git tag of the last release that reads them.
-OLDER_FORMATS = {1: "v0.1.0", 2: "v0.1.0"}
+# Versions an older pixelds wrote, and the last release that reads them.
+OLDER_FORMATS = {1: "0.1.0", 2: "0.1.0"}
 WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "config.json"
 
@@ -93,12 +95,12 @@ def config_from_meta(meta: dict[str, Any]) -> NetworkConfig:
     """The network config a checkpoint's ``config.json`` (or a policy's) describes, read strictly."""
     version = meta.get("format_version")
     if version != FORMAT_VERSION:
-        tag = OLDER_FORMATS.get(version)
-        if tag is None:
+        release = OLDER_FORMATS.get(version)
+        if release is None:
             raise ValueError(f"format_version {version!r}; this pixelds reads {FORMAT_VERSION}")
         raise ValueError(
-            f"checkpoint format {version}, written by pixelds {tag.lstrip('v')} or earlier; this pixelds "
-            f"reads format {FORMAT_VERSION} (git tag {tag} reads format {version})"
+            f"checkpoint format {version}, written by pixelds {release} or earlier; this pixelds "
+            f"reads format {FORMAT_VERSION} ({checkout_hint(release)} reads format {version})"
         )
     data = meta.get("config")
     config = NetworkConfig.from_dict(data)
