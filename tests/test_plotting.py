@@ -113,3 +113,16 @@ def test_legend_drops_the_recipe_prefix_all_arms_share():
     # One arm, or an arm that is the prefix itself, keeps its full name.
     assert legend_labels(["t-x"]) == {"t-x": "t-x"}
     assert legend_labels(["t-", "t-x"]) == {"t-": "t-", "t-x": "t-x"}
+
+
+def test_every_folder_given_must_hold_a_run(tmp_path, capsys):
+    _imitation(tmp_path, 0, [4.0, 2.0], [10, 20], [1, 1])
+    (tmp_path / "empty").mkdir()
+    for given, message in [("empty", "no run folders (with metrics.csv) under"), ("nope", "is not a folder")]:
+        assert (
+            main(["plot", str(tmp_path / "bc"), str(tmp_path / given), "--out", str(tmp_path / "p.png")]) == 1
+        )
+        assert message in capsys.readouterr().err  # not silently drawn without it
+    assert not (tmp_path / "p.png").exists()
+    assert main(["plot", str(tmp_path / "bc"), "--metric", "select", "--out", str(tmp_path / "p.png")]) == 1
+    assert "need eval.valid_episodes" in capsys.readouterr().err

@@ -24,7 +24,10 @@ def resolve_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if name.startswith("cuda") and not torch.cuda.is_available():
-        raise PixeldsError(f"device {name!r} asked for, but no CUDA device is available here; use device=cpu")
+        raise PixeldsError(
+            f"device {name!r} asked for, but no CUDA device is available here; use cpu "
+            "(the recipe's device key, or --device cpu)"
+        )
     return torch.device(name)
 
 

@@ -49,14 +49,16 @@ class RunResult:
 
 
 def find_runs(paths: list[str | Path]) -> list[Path]:
+    """The run folders (those with a ``metrics.csv``) that ``paths`` are or hold; every path must give one."""
     out = []
     for p in map(Path, paths):
-        if (p / "metrics.csv").is_file():
-            out.append(p)
-        else:
-            out += sorted(q.parent for q in p.rglob("metrics.csv"))
-    if not out:
-        raise ValueError(f"no run folders (with metrics.csv) under {', '.join(map(str, paths))}")
+        if not p.is_dir():
+            raise ValueError(f"{p} is not a folder")
+        found = [p] if (p / "metrics.csv").is_file() else sorted(q.parent for q in p.rglob("metrics.csv"))
+        if not found:
+            # A run that ends with neither updates nor online episodes logs no metrics row.
+            raise ValueError(f"no run folders (with metrics.csv) under {p}")
+        out += found
     return out
 
 
@@ -269,7 +271,11 @@ def plot_curves(
                           if r.final and isinstance(r.final.get("expert"), dict)]  # fmt: skip
     if not drawn:
         plt.close(fig)
-        hint = " (pure imitation has no online phase: try --metric loss)" if metric != "loss" else ""
+        hint = {
+            "select": " (selection scores need eval.valid_episodes > 0)",
+            "eval": " (pure imitation has no online phase: try --metric loss)",
+            "train": " (pure imitation has no online phase: try --metric loss)",
+        }.get(metric, "")
         raise ValueError(f"nothing to draw for --metric {metric} in these runs{hint}")
     if metric == "loss":
         ax.set_xlabel("updates")
