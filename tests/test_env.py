@@ -178,3 +178,14 @@ def test_in_hand_image_is_a_rotated_crop_of_the_last_heightmap(env):
     assert abs(float(obs2["in_hand"][10:14, 10:14].mean()) - 0.03) < 2e-3
     kinds = [st.kind for st in env.world.object_states()]
     assert kinds.count(Kind.CUBE) == 4
+
+
+def test_a_command_error_is_one_line_on_stderr(tmp_path):
+    # pybullet's C code writes a build-time banner to stderr on import; the error must stay alone.
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "pixelds.cli.main", "train", "quickstart", "env.num_cubes=9"]
+    res = subprocess.run([*cmd, "--out", str(tmp_path / "run")], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 1 and res.stdout == ""
+    assert res.stderr == "pixelds train: error: block_stacking: num_cubes must be an int from 2 to 6, got 9\n"

@@ -14,7 +14,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import pybullet as pb
 from gymnasium import spaces
 
 from pixelds.env.config import EnvConfig
@@ -25,6 +24,7 @@ from pixelds.expert.planner import Planner, planner_for
 from pixelds.expert.policy import Expert
 from pixelds.geometry import Workspace, rotation_angle
 from pixelds.sim import primitives
+from pixelds.sim.bullet import pb
 from pixelds.sim.heightmap import crop_in_hand
 from pixelds.sim.world import World
 from pixelds.tasks.catalog import get_task

@@ -11,8 +11,8 @@ jaw axis (the fingers close along it), so a gripper yaw ``theta`` puts the jaws 
 from __future__ import annotations
 
 import numpy as np
-import pybullet as pb
 
+from pixelds.sim.bullet import pb
 from pixelds.sim.physics import PhysicsConfig
 
 FINGER_LENGTH = 0.04

@@ -12,9 +12,9 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pybullet as pb
 
 from pixelds.geometry import Workspace
+from pixelds.sim.bullet import pb
 from pixelds.sim.gripper import MAX_OPENING
 
 if TYPE_CHECKING:

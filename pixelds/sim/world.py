@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-import pybullet as pb
 
 from pixelds.geometry import Workspace
+from pixelds.sim.bullet import pb
 from pixelds.sim.gripper import Gripper
 from pixelds.sim.heightmap import quat_to_matrix, render_heightmap
 from pixelds.sim.physics import PhysicsConfig
