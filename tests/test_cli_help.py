@@ -19,4 +19,5 @@ def test_every_argument_has_help(command):
         if not isinstance(a, argparse._HelpAction) and not (a.help or "").strip()
     ]
     assert not missing, f"pixelds {command}: no help for {', '.join(missing)}"
-    sub.choices[command].format_help()  # every %(default)s in them formats
+    text = sub.choices[command].format_help()  # every %(default)s in them formats
+    assert "``" not in text  # docstrings' reST literals read as plain text

@@ -90,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.episodes <= 0:
         raise ValueError("--episodes must be positive")
+    if args.video is not None and Path(args.video).suffix.lower() not in (".gif", ".mp4"):
+        raise ValueError(f"--video must end in .gif or .mp4, got {Path(args.video).name}")
     device = resolve_device(args.device)
     from pixelds.learning.network_source import resolve_network
 

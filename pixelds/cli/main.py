@@ -43,7 +43,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text, description=help_text)
         if command == name:
             module = _module(name)
-            p.description = module.__doc__
+            # The module's docstring, its reST literals (``x``) shown as plain text.
+            p.description = (module.__doc__ or help_text).replace("``", "")
             p.formatter_class = argparse.RawDescriptionHelpFormatter
             module.add_arguments(p)
             p.set_defaults(_module=module)

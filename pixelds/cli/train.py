@@ -33,6 +33,8 @@ def run(args: argparse.Namespace) -> int:
         print(note, file=sys.stderr)
     cfg = resolve(data, args.variant, args.seed)
     out = Path(args.out or Path("runs") / cfg.name)
+    if args.resume and not (out / "config.yaml").is_file():
+        print(f"--resume: no run in {out} yet; starting it", file=sys.stderr)
     result = train(cfg, out, resume=args.resume, progress=not args.quiet)
     print(
         f"{out}: {cfg.task} {cfg.algo.name}: held-out success {result.get('pc_success', 0):.1f}% "

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from pixelds.data.validation import CHECKS
 
@@ -29,6 +30,8 @@ def run(args: argparse.Namespace) -> int:
     """Print the report; the exit status (0 valid, 1 not) lets scripts and CI gate on it."""
     from pixelds.data.validation import format_report, validate
 
+    if not Path(args.root).is_dir():
+        raise ValueError(f"{args.root} is not a folder")
     report = validate(args.root, load=not args.no_load, only=args.only, repo_id=args.repo_id)
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))
