@@ -71,7 +71,8 @@ def load_policy(
 ) -> Policy:
     """The policy in a run folder, a checkpoint, a network folder or a Hub model repo (``namespace/name``).
 
-    A run folder gives the network the run reports (the best on its selection seeds, else the last).
+    A run folder gives the network the run reports, the one its ``eval_info.json`` names (the best on its
+    selection seeds, the moving average of the weights, or the last).
     """
     folder = resolve_network(source, revision)
     read_checkpoint_config(folder)  # a clear error for a folder that holds no pixelds network
