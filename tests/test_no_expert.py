@@ -289,7 +289,7 @@ def test_pretraining_checkpoints_hold_no_average_and_the_first_online_one_holds_
 def test_online_ema_must_be_a_decay_below_one():
     from pixelds.errors import PixeldsError
 
-    with pytest.raises(PixeldsError, match=r"online.ema: must be in \[0, 1\)"):
+    with pytest.raises(PixeldsError, match=r"^online\.ema: must be >= 0 and < 1, got 1\.0$"):
         from_dict(TrainConfig, {"online": {"ema": 1.0}})
 
 
