@@ -66,6 +66,21 @@ def test_offline_eval_against_the_dataset_split(trained, tmp_path):
     assert off["q_expert_mae"] >= 0
 
 
+def test_offline_eval_of_an_empty_split_says_why(trained, tmp_path, capsys):
+    from pixelds.data.generate import generate
+    from pixelds.data.spec import GenerationSpec
+
+    run, _ = trained
+    small = tmp_path / "small"  # seeds 0-2: none is a validation seed (seed % 10 == 9)
+    generate(GenerationSpec(task="block_stacking", env={"num_cubes": 2}), 3, small, workers=1, progress=False)
+    cmd = ["eval", str(run), "--dataset", str(small), "--split", "valid", "--out", str(tmp_path / "o.json")]
+    assert main(cmd) == 1
+    err = capsys.readouterr().err
+    assert "no labelled frames in the 'valid' split (3 train / 0 valid episodes;" in err
+    assert err.count("\n") == 1
+    assert not (tmp_path / "o.json").exists()
+
+
 def test_eval_of_a_missing_checkpoint_is_one_line(tmp_path, capsys):
     assert main(["eval", str(tmp_path), "--task", "block_stacking"]) == 1
     assert "no network checkpoint" in capsys.readouterr().err

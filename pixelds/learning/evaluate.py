@@ -312,7 +312,11 @@ def evaluate_offline(
     rows = [i for e, (a, b) in enumerate(data.episodes()) if e in wanted for i in range(a, b - 1)]
     rows = [i for i in rows if (data.expert_action[i] >= 0).all()]
     if not rows:
-        raise ValueError(f"no labelled frames in the {split!r} split")
+        counts = {k: len(data.meta["split"][f"{k}_episodes"]) for k in ("train", "valid")}
+        raise ValueError(
+            f"no labelled frames in the {split!r} split ({counts['train']} train / {counts['valid']} "
+            "valid episodes; every tenth seed goes to valid, so a small dataset may have none there)"
+        )
     top1 = near = 0
     q_err = []
     for k in range(0, len(rows), batch):
