@@ -4,8 +4,9 @@
 ``list[X]``, ``dict``, ``int``/``float``/``bool``/``str``) and raises :class:`ConfigError` naming the
 full key path (``online.episodes: expected int, got 'many'``). A dataclass that picks its own class
 from the data (the network configs, by ``arch``) provides ``from_section(data, path)`` and
-``to_section()``, which are used instead. A field made with :func:`bounded` also has its number checked
-against its bounds (``online.episodes: must be >= 0, got -5``). ``apply_overrides`` applies dotted
+``to_section()``, which are used instead. A field made with :func:`bounded` declares the range of its
+number, which :func:`check_bounds` checks (``online.episodes: must be >= 0, got -5``).
+``apply_overrides`` applies dotted
 ``key.path=value`` strings (values parsed as YAML) to a plain dict before it is typed.
 """
 
@@ -34,7 +35,8 @@ def bounded(
     le: float | None = None,
     lt: float | None = None,
 ) -> Any:
-    """A dataclass field whose number (when not None) :func:`from_dict` checks: >= ge, > gt, <= le, < lt."""
+    """A dataclass field whose number (when not None) :func:`check_bounds` checks: >= ge, > gt, <= le,
+    < lt."""
     bounds = {k: v for k, v in (("ge", ge), ("gt", gt), ("le", le), ("lt", lt)) if v is not None}
     return dataclasses.field(default=default, metadata={"bounds": bounds})
 
@@ -47,11 +49,20 @@ _BOUND_OPS = {
 }
 
 
-def _check_bounds(value: Any, bounds: dict, path: str) -> None:
-    if value is None or all(_BOUND_OPS[op][1](value, bound) for op, bound in bounds.items()):
-        return
-    want = " and ".join(f"{_BOUND_OPS[op][0]} {bound:,}" for op, bound in bounds.items())
-    raise ConfigError(f"{path}: must be {want}, got {value!r}")
+def check_bounds(obj: Any, path: str = "") -> None:
+    """ConfigError naming the first :func:`bounded` field of dataclass ``obj`` (and of the dataclasses
+    it holds, in lists too) whose number is out of its bounds. A config's ``__post_init__`` calls it,
+    so a config built in Python or with ``dataclasses.replace`` is checked as one read from a file."""
+    for f in dataclasses.fields(obj):
+        value, where = getattr(obj, f.name), _join(path, f.name)
+        bounds = f.metadata.get("bounds", {})
+        if bounds and value is not None and not all(_BOUND_OPS[op][1](value, b) for op, b in bounds.items()):
+            want = " and ".join(f"{_BOUND_OPS[op][0]} {b:,}" for op, b in bounds.items())
+            raise ConfigError(f"{where}: must be {want}, got {value!r}")
+        items = value if isinstance(value, list) else [value]
+        for i, item in enumerate(items):
+            if dataclasses.is_dataclass(item) and not isinstance(item, type):
+                check_bounds(item, f"{where}[{i}]" if isinstance(value, list) else where)
 
 
 def _type_name(tp: Any) -> str:
@@ -127,7 +138,6 @@ def from_dict(cls: type, data: Any, path: str = "") -> Any:
     for name, f in fields.items():
         if name in data:
             kwargs[name] = _convert(data[name], hints[name], _join(path, name))
-            _check_bounds(kwargs[name], f.metadata.get("bounds", {}), _join(path, name))
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(f"{_join(path, name)}: required key is missing")
     try:

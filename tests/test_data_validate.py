@@ -270,6 +270,10 @@ def test_checks_that_cannot_run_are_skipped_with_a_reason(copy):
     for name in ("loadability", "frames", "tau_star", "digest"):
         assert status[name] == "SKIP" and report.check(name).message.startswith("skipped:")
     assert status["split"] == "PASS"
+    # Reporting only some checks does not hide the failure behind the ones skipped for it.
+    only = validate(copy, only=["split", "digest"])
+    assert _status(only) == {"split": "PASS", "digest": "SKIP"} and not only.ok
+    assert not validate(copy, load=False).ok  # --no-load neutral only for the load itself
 
 
 def test_evaluation_seed_is_named(copy):

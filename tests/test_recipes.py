@@ -125,6 +125,14 @@ def test_out_of_range_values_are_refused_when_the_recipe_loads():
     ]:
         with pytest.raises(ConfigError, match=message):
             load_recipe(ROOT / "quickstart.yaml", [override])
+    # A config built in Python is checked as one read from a file.
+    cfg = resolve(load_recipe(ROOT / "quickstart.yaml"))
+    with pytest.raises(ConfigError, match=r"^online\.ema: must be >= 0 and < 1, got 1\.0$"):
+        dataclasses.replace(cfg, online=dataclasses.replace(cfg.online, ema=1.0))
+    # Training seeds move with --seed; only a run with online episodes must keep them off the test seeds.
+    assert resolve(load_recipe(ROOT / "quickstart.yaml", ["online.episodes=0"]), seed=600).seed == 600
+    with pytest.raises(ConfigError, match=r"^online\.seed_start: .* would reach the held-out seeds"):
+        resolve(load_recipe(ROOT / "quickstart.yaml"), seed=600)
     # An optional number left unset is not a bound's business; the edges themselves are allowed.
     cfg = resolve(
         load_recipe(

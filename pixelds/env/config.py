@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pixelds.env.action_space import ActionSpace
+
+if TYPE_CHECKING:
+    from pixelds.tasks.spec import TaskSpec
 
 
 @dataclass(frozen=True)
@@ -45,6 +48,16 @@ class EnvConfig:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    def task_spec(self, task: str) -> TaskSpec:
+        """The task called ``task`` with this config's options; a ValueError for a bad one."""
+        from pixelds.tasks.catalog import get_task
+
+        if self.num_cubes is None:
+            return get_task(task)
+        if task != "block_stacking":
+            raise ValueError(f"config key 'num_cubes' only applies to block_stacking, not {task}")
+        return get_task(task, num_cubes=self.num_cubes)
 
     def overrides(self) -> dict:
         """The options that differ from the defaults (what a dataset's generation spec records)."""

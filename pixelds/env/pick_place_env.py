@@ -27,7 +27,6 @@ from pixelds.sim import primitives
 from pixelds.sim.bullet import pb
 from pixelds.sim.heightmap import crop_in_hand
 from pixelds.sim.world import World
-from pixelds.tasks.catalog import get_task
 from pixelds.tasks.spec import TaskSpec
 
 ROOF_TOPPLE = math.radians(20)
@@ -53,10 +52,7 @@ class PickPlaceEnv(gym.Env):
         if isinstance(task, TaskSpec):
             self.task = task
         else:
-            options = {"num_cubes": self.config.num_cubes} if self.config.num_cubes is not None else {}
-            if options and task != "block_stacking":
-                raise ValueError(f"config key 'num_cubes' only applies to block_stacking, not {task}")
-            self.task = get_task(task, **options)
+            self.task = self.config.task_spec(task)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode

@@ -13,7 +13,7 @@ from pixelds.env.action_space import ActionSpace
 from pixelds.env.config import EnvConfig
 from pixelds.env.seeds import EVAL_SEED_START, ONLINE_SEED_START, SEED_LIMIT, SELECTION_SEED_START
 from pixelds.learning.networks import NetworkConfig, UNetConfig
-from pixelds.typed_config import ConfigError, bounded
+from pixelds.typed_config import ConfigError, bounded, check_bounds
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,7 @@ class OnlineSection:
     eps_episodes: int = bounded(10_000, ge=0)
     noise_c: float = bounded(0.1, ge=0)  # Gaussian exploration noise N(0, (c * eps)^2) on the Q map
     # First training-episode seed (past any dataset's seeds, below the held-out ones).
-    seed_start: int = bounded(ONLINE_SEED_START, ge=0, lt=EVAL_SEED_START)
+    seed_start: int = bounded(ONLINE_SEED_START, ge=0)
     # Learning rate annealed linearly from algo.lr at online episode 0 to this at the last (None: held at
     # algo.lr). Late online updates at the full rate keep moving a good network's arg-max.
     lr_end: float | None = bounded(None, ge=0)
@@ -190,7 +190,12 @@ class TrainConfig:
     variants: list[VariantSection] = field(default_factory=list)  # for sweeps: arms to compare
 
     def __post_init__(self) -> None:
+        check_bounds(self)
         env = self.env
+        try:
+            env.task_spec(self.task)  # the task and its options, before a run folder or dataset is made
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
         given = self.network.action_space
         if given not in (env.action_space, ActionSpace()):
             raise ConfigError(f"network: action space {given} differs from env's {env.action_space}")
@@ -228,8 +233,13 @@ class TrainConfig:
                 raise ConfigError(f"datasets[{i}].path: required")
             if ds.split not in ("train", "all"):
                 raise ConfigError(f"datasets[{i}].split: must be train or all, got {ds.split!r}")
-        ev = self.eval
-        pre = self.pretrain
+        on, ev, pre = self.online, self.eval, self.pretrain
+        if on.episodes > 0 and on.seed_start + on.episodes > EVAL_SEED_START:
+            raise ConfigError(
+                f"online.seed_start: training episodes from seed {on.seed_start:,} would reach the held-out "
+                f"seeds (>= {EVAL_SEED_START:,}); a recipe's --seed S starts them at "
+                f"{ONLINE_SEED_START:,} + S * 1,000,000"
+            )
         if ev.seed_start + max(ev.episodes, ev.final_episodes) > SEED_LIMIT:
             raise ConfigError(f"eval.seed_start: the test seeds must stay below {SEED_LIMIT:,}")
         if pre.select_every > 0 and (ev.valid_episodes <= 0 or pre.updates <= 0):

@@ -313,9 +313,14 @@ def evaluate_offline(
     rows = [i for i in rows if (data.expert_action[i] >= 0).all()]
     if not rows:
         counts = {k: len(data.meta["split"][f"{k}_episodes"]) for k in ("train", "valid")}
+        why = (
+            "every tenth seed goes to valid, so a small dataset may have none there"
+            if not wanted
+            else "none of its frames has an expert action"
+        )
         raise ValueError(
             f"no labelled frames in the {split!r} split ({counts['train']} train / {counts['valid']} "
-            "valid episodes; every tenth seed goes to valid, so a small dataset may have none there)"
+            f"valid episodes; {why})"
         )
     top1 = near = 0
     q_err = []

@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pixelds.env.seeds import EVAL_SEED_START
 from pixelds.errors import PixeldsError
 from pixelds.learning.batches import Augmenter, sample_batch
 from pixelds.learning.collector import EnvPool, EpisodeStore, OnlineCollector, query_report
@@ -137,8 +136,6 @@ class Trainer:
         from tqdm import tqdm
 
         cfg, on, s = self.cfg, self.cfg.online, self.state
-        if on.seed_start + on.episodes > EVAL_SEED_START:
-            raise PixeldsError("online.seed_start: training episodes would use evaluation seeds")
         pool = EnvPool(cfg.task, cfg.env.overrides(), on.workers)
         collector = OnlineCollector(pool, on.seed_start, s.episode, on.episodes, on.expert_access)
         bar = tqdm(total=on.episodes, initial=s.episode, desc="online", unit="ep", disable=not self.progress)

@@ -5,27 +5,36 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 from types import ModuleType
+
+STDERR = 2
 
 
 def _import_quietly() -> ModuleType:
     if "pybullet" in sys.modules:
         return sys.modules["pybullet"]
     try:
-        fd = sys.stderr.fileno()
-    except (AttributeError, OSError, ValueError):  # a captured or replaced stderr has no descriptor
+        os.fstat(STDERR)
+        sys.stderr.flush()
+        saved = os.dup(STDERR)
+    except (OSError, ValueError, AttributeError):  # no descriptor 2 to quiet: import as it is
         import pybullet
 
         return pybullet
-    sys.stderr.flush()
-    saved = os.dup(fd)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), fd)
-        import pybullet
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
+    # What the import writes goes to a file, given back to stderr if the import fails (the reason why).
+    with tempfile.TemporaryFile() as captured:
+        os.dup2(captured.fileno(), STDERR)
+        try:
+            import pybullet
+        except BaseException:
+            os.dup2(saved, STDERR)
+            captured.seek(0)
+            os.write(STDERR, captured.read())
+            raise
+        finally:
+            os.dup2(saved, STDERR)
+            os.close(saved)
     return pybullet
 
 

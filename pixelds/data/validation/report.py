@@ -30,6 +30,7 @@ class Check:
     message: str
     skipped: bool = False
     details: list[str] = field(default_factory=list)
+    on_request: bool = False  # skipped because the caller asked (``--no-load``), not for a finding
     seconds: float = 0.0
 
     @property
@@ -49,9 +50,9 @@ class ValidationReport:
 
     @property
     def ok(self) -> bool:
-        # A check skipped because one it builds on failed comes with that failure (reported, or unreported
-        # under ``only``, when nothing passes); one skipped on request (``--no-load``) does not count.
-        return not self.failed and any(c.ok for c in self.checks)
+        # A check skipped for a finding (one it builds on failed, reported or not) fails the dataset; one
+        # skipped on request (--no-load) leaves the verdict to the others.
+        return any(c.ok for c in self.checks) and all(c.ok or c.on_request for c in self.checks)
 
     @property
     def failed(self) -> list[Check]:
@@ -114,8 +115,8 @@ class _Problems:
         return Check(name, False, first + more, details=self.items[:MAX_DETAILS])
 
 
-def _skip(name: str, reason: str) -> Check:
-    return Check(name, False, f"skipped: {reason}", skipped=True)
+def _skip(name: str, reason: str, on_request: bool = False) -> Check:
+    return Check(name, False, f"skipped: {reason}", skipped=True, on_request=on_request)
 
 
 def _examples(values: Iterable, limit: int = 5) -> str:

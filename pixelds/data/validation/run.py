@@ -103,7 +103,7 @@ def validate(
             "loadability",
             (lambda: _check_loadability(ctx, repo_id))
             if load
-            else (lambda: _skip("loadability", "not requested (--no-load)")),
+            else (lambda: _skip("loadability", "not requested (--no-load)", on_request=True)),
         ),
         ("frames", lambda: _check_frames(ctx)),
         ("tau_star", lambda: _check_tau_star(ctx)),
