@@ -13,7 +13,7 @@ from pixelds.env.config import EnvConfig
 from pixelds.env.seeds import seed_ranges, split_of, split_rule
 from pixelds.errors import PixeldsError
 from pixelds.releases import checkout_hint
-from pixelds.tasks.catalog import get_task
+from pixelds.tasks.spec import TaskSpec
 
 FORMAT = "pixelds-dataset/2"  # the one storage pixelds writes and reads: pictures as depth-map images
 # Formats pixelds once wrote, with how to get at their content: the last release that reads them.
@@ -56,9 +56,8 @@ class GenerationSpec:
     def env_config(self) -> EnvConfig:
         return EnvConfig.from_kwargs(**self.env)
 
-    def task_spec(self):
-        num_cubes = self.env.get("num_cubes")
-        return get_task(self.task, **({"num_cubes": num_cubes} if num_cubes is not None else {}))
+    def task_spec(self) -> TaskSpec:
+        return self.env_config().task_spec(self.task)
 
     def features(self) -> dict:
         cfg = self.env_config()

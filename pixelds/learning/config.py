@@ -165,9 +165,8 @@ class TrainConfig:
     name: str = "run"
     seed: int = bounded(0, ge=0)
     device: str = "cpu"
-    threads: int | None = bounded(
-        None, ge=1
-    )  # torch CPU threads (None: torch's default; sweeps set 1 per parallel run)
+    # Torch CPU threads (None: torch's default; sweeps set 1 per parallel run).
+    threads: int | None = bounded(None, ge=1)
     task: str = "block_stacking"
     env: EnvConfig = field(default_factory=EnvConfig)
     # The network's action space (pixels, rotations, in-hand size) is the env's, filled in here.

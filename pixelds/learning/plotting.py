@@ -271,11 +271,13 @@ def plot_curves(
                           if r.final and isinstance(r.final.get("expert"), dict)]  # fmt: skip
     if not drawn:
         plt.close(fig)
-        hint = {
-            "select": " (selection scores need eval.valid_episodes > 0)",
-            "eval": " (pure imitation has no online phase: try --metric loss)",
-            "train": " (pure imitation has no online phase: try --metric loss)",
-        }.get(metric, "")
+        hint = (
+            " (selection scores need eval.valid_episodes > 0)"
+            if metric == "select"
+            else " (pure imitation has no online phase: try --metric loss)"
+            if metric != "loss"
+            else ""
+        )
         raise ValueError(f"nothing to draw for --metric {metric} in these runs{hint}")
     if metric == "loss":
         ax.set_xlabel("updates")
